@@ -4,20 +4,29 @@
 >>> scene = raster.load_scene("scenes/cornell.toml")
 >>> img = raster.render(scene, hsr="zbuffer", shading="phong")
 >>> raster.write_exr("out.exr", img)
+
+The stages, one folder or module each: the scene (``camera``, ``mesh``, ``scene``,
+``loader``, ``lights/``), object space (``geometry``), visibility (``hsr/``, handing on
+``fragments``), surface points (``surface``), shadows (``shadows/``), shading
+(``shading/``: the illumination model and the flat, Gouraud and Phong modes), composite
+(``composite``), the image (``image``) and its files (``output/``).
 """
 
 from . import mesh
 from .camera import Camera
 from .errors import SceneError
-from .exr import read_exr, write_exr
-from .lights import DirectionalLight, PointLight
+from .geometry import prepare
+from .image import Image
+from .lights import DirectionalLight, Light, PointLight
 from .loader import load_scene
 from .mesh import Mesh
-from .preview import write_png
-from .render import METHODS, Image, render
+from .output.exr import read_exr, write_exr
+from .output.preview import write_png
+from .render import METHODS, TransparencyWarning, render
 from .scene import Material, Object, Scene
 
 __all__ = [
-    "Camera", "DirectionalLight", "Image", "METHODS", "Material", "Mesh", "Object", "PointLight", "Scene",
-    "SceneError", "load_scene", "mesh", "read_exr", "render", "write_exr", "write_png",
+    "Camera", "DirectionalLight", "Image", "Light", "METHODS", "Material", "Mesh", "Object", "PointLight", "Scene",
+    "SceneError", "TransparencyWarning", "load_scene", "mesh", "prepare", "read_exr", "render", "write_exr",
+    "write_png",
 ]

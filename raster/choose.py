@@ -1,11 +1,13 @@
 """Model no more than a scene needs: the cheapest exact method for a scene, and why.
 
-* Hidden surfaces: one closed convex object needs only back-face detection; a scene
-  with transparent materials needs the A-buffer; any other scene the Z-buffer.
+* Hidden surfaces: of the registered methods (``raster.hsr.METHODS``) that are exact for
+  the scene (one closed convex object needs only back-face detection; transparent
+  materials need the A-buffer; any opaque scene is exact for a per-pixel depth
+  comparison), the one with the lowest measured cost.
 * Shading: flat shading (one evaluation per polygon) is exact when the notes'
   conditions hold: every surface is faceted (its vertex normals are its face normals),
-  every light is at infinity (directional, so N.L is constant over a polygon) and no
-  material has a view-dependent specular term. Otherwise Phong shading is needed.
+  every light is at infinity (so N.L is constant over a polygon) and no material has a
+  view-dependent specular term. Otherwise Phong shading is needed.
 """
 
 from __future__ import annotations
@@ -14,9 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .backface import is_convex
-from .lights import DirectionalLight
-from .scene import Scene, is_transparent
+from . import hsr as hsr_methods
+from .scene import Scene
 
 
 @dataclass(frozen=True)
@@ -31,28 +32,24 @@ class Choice:
 
 def choose(scene: Scene) -> Choice:
     """The cheapest hidden-surface method and shading mode that are exact for ``scene``."""
-    if is_transparent(scene):
-        hsr, hsr_reason = "abuffer", "transparent materials need the A-buffer's fragment lists"
-    elif len(scene.objects) == 1 and scene.objects[0].mesh.closed and is_convex(
-            scene.objects[0].mesh.vertices, scene.objects[0].mesh.faces):
-        hsr, hsr_reason = "backface", "one closed convex object: its front faces never overlap"
-    else:
-        hsr, hsr_reason = "zbuffer", "several or non-convex objects need a depth comparison per pixel"
+    ranked = sorted(hsr_methods.METHODS.values(), key=lambda m: m.cost)
+    passed = []
+    for method in ranked:
+        why_not = method.not_exact(scene)
+        if why_not is None:
+            break
+        passed.append(f"not {method.name}: {why_not}")
+    hsr, hsr_reason = method.name, "; ".join([method.exact_because] + passed)
 
-    faceted = all(_is_faceted(o.mesh) for o in scene.objects)
-    distant = all(isinstance(light, DirectionalLight) for light in scene.lights)
+    faceted = all(o.mesh.is_faceted for o in scene.objects)
+    distant = all(light.at_infinity for light in scene.lights)
     no_specular = all(not np.any(o.material.ks > 0) for o in scene.objects)
     if faceted and distant and no_specular:
         shading, shading_reason = "flat", ("faceted surfaces, lights at infinity and no specular term: "
                                            "the intensity is constant over each polygon")
     else:
         missing = [text for ok, text in ((faceted, "curved (smooth-normal) surfaces"),
-                                         (distant, "point lights"), (no_specular, "specular terms")) if not ok]
+                                         (distant, "lights at a finite distance (point lights)"), (no_specular, "specular terms"))
+                   if not ok]
         shading, shading_reason = "phong", f"{', '.join(missing)} make the intensity vary across a polygon"
     return Choice(hsr, shading, hsr_reason, shading_reason)
-
-
-def _is_faceted(mesh) -> bool:
-    """True when every face's vertex normals equal its face normal."""
-    vertex = mesh.vertex_normals[mesh.faces]
-    return bool(np.allclose(vertex, mesh.face_normals[:, None, :], atol=1e-9))

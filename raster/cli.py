@@ -21,8 +21,8 @@ def parse_size(text: str) -> tuple[int, int]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .render import METHODS
-    from .shading import SHADING_MODES
+    from .hsr import METHODS
+    from .shading import SHADING
 
     parser = argparse.ArgumentParser(prog="raster", description="Classic hidden-surface and illumination "
                                      "methods in NumPy; writes linear OpenEXR.")
@@ -37,7 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="hidden-surface method (default: zbuffer); 'backface' is only exact for one "
                         "closed convex object and refuses other scenes; 'abuffer' anti-aliases and renders "
                         "transparency; 'auto' takes the cheapest method exact for the scene and says why")
-    render.add_argument("--shading", default="phong", choices=list(SHADING_MODES) + ["auto"],
+    render.add_argument("--shading", default="phong", choices=list(SHADING) + ["auto"],
                         help="flat: one evaluation per polygon; gouraud: vertex intensities interpolated; "
                         "phong: normals interpolated, model per pixel (default); 'auto': the cheapest exact")
     render.add_argument("--size", type=parse_size, metavar="WxH",
@@ -77,9 +77,9 @@ def main(argv=None) -> int:
 
 
 def _render(args) -> int:
-    from .exr import write_exr
+    from .output.exr import write_exr
     from .loader import load_scene
-    from .preview import write_png
+    from .output.preview import write_png
     from .render import render
 
     scene = load_scene(args.scene)

@@ -14,33 +14,93 @@ attributes and clipping never shows in the picture.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
+from .camera import Camera
 from .scene import Scene
 
 
-@dataclass
-class Geometry:
-    """Source triangles (index ``g``) and the image-space triangles (index ``t``) made from them.
+@dataclass(frozen=True)
+class SourceTriangles:
+    """Every triangle of a scene's objects, in object order (index ``g``); made once per scene.
 
-    Source triangles (all of the scene's, in object order)
-        world (G, 3, 3): vertex positions; normals (G, 3, 3): unit vertex normals;
-        face_normal (G, 3): unit normals of the winding; object (G,): object id;
-        face (G,): index of the face in its object's mesh; polygon (G,): scene-wide
-        polygon id; backfacing (G,): the eye sees the triangle's back (``V . N > 0``).
-    Image-space triangles (the front faces and all faces of two-sided objects, clipped)
-        source (T,): the source triangle; camera (T, 3, 3): camera-space vertices
-        (x right, y down, z forward); xy (T, 3, 2): image coordinates in pixels;
-        bary (T, 3, 3): row k holds vertex k's barycentrics in the source triangle.
+    world (G, 3, 3): vertex positions; normals (G, 3, 3): unit vertex normals;
+    cross (G, 3): the winding's area vector (edge 1 x edge 2); face_normal (G, 3): its
+    unit direction (0 for degenerate faces); object (G,) int32: object id; face (G,)
+    int32: index of the face in its object's mesh; polygon (G,) int64: scene-wide
+    polygon id; two_sided (G,) bool: the object is open; flat (G,) bool: lit with one
+    normal in every shading mode (see ``Mesh.flat_faces``). Per scene-wide polygon id:
+    polygon_centroid (P, 3) and polygon_normal (P, 3) (area-weighted), polygon_object (P,).
     """
 
     world: np.ndarray
     normals: np.ndarray
+    cross: np.ndarray
     face_normal: np.ndarray
     object: np.ndarray
     face: np.ndarray
     polygon: np.ndarray
+    two_sided: np.ndarray
+    flat: np.ndarray
+    polygon_centroid: np.ndarray
+    polygon_normal: np.ndarray
+    polygon_object: np.ndarray
+
+    @cached_property
+    def normals32(self) -> np.ndarray:
+        """``normals`` as float32, for shading."""
+        return self.normals.astype(np.float32)
+
+    @classmethod
+    def of(cls, scene: Scene) -> "SourceTriangles":
+        parts = {k: [] for k in ("world", "normals", "face_normal", "object", "face", "polygon", "two_sided", "flat",
+                                 "polygon_centroid", "polygon_normal", "polygon_object")}
+        base = 0
+        for oid, obj in enumerate(scene.objects):
+            mesh = obj.mesh
+            m = len(mesh.faces)
+            centroid, normal = mesh.polygon_frames
+            parts["world"].append(mesh.corners)
+            parts["normals"].append(mesh.vertex_normals[mesh.faces])
+            parts["face_normal"].append(mesh.face_normals)
+            parts["object"].append(np.full(m, oid, dtype=np.int32))
+            parts["face"].append(np.arange(m, dtype=np.int32))
+            parts["polygon"].append(mesh.polygons + base)
+            parts["two_sided"].append(np.full(m, obj.two_sided))
+            parts["flat"].append(mesh.flat_faces)
+            parts["polygon_centroid"].append(centroid)
+            parts["polygon_normal"].append(normal)
+            parts["polygon_object"].append(np.full(len(centroid), oid, dtype=np.int32))
+            base += len(centroid)
+        table = {k: np.concatenate(v) for k, v in parts.items()}
+        w = table["world"]
+        table["cross"] = np.cross(w[:, 1] - w[:, 0], w[:, 2] - w[:, 0])
+        for array in table.values():
+            array.setflags(write=False)
+        return cls(**table)
+
+    def __len__(self):
+        return len(self.object)
+
+
+@dataclass
+class Geometry:
+    """A scene's source triangles (index ``g``) and the image-space triangles (index ``t``)
+    made from them for one camera (``view``).
+
+    Source triangles: ``triangles`` (:class:`SourceTriangles`; its fields ``world``,
+    ``normals``, ``face_normal``, ``object``, ``face``, ``polygon`` are also attributes
+    here) and ``backfacing`` (G,): the eye sees the triangle's back (``V . N > 0``).
+    Image-space triangles (the front faces and all faces of two-sided objects, clipped):
+    source (T,): the source triangle; camera (T, 3, 3): camera-space vertices (x right,
+    y down, z forward); xy (T, 3, 2): image coordinates in pixels; bary (T, 3, 3): row k
+    holds vertex k's barycentrics in the source triangle.
+    """
+
+    triangles: SourceTriangles
+    view: Camera
     backfacing: np.ndarray
     source: np.ndarray
     camera: np.ndarray
@@ -48,6 +108,13 @@ class Geometry:
     bary: np.ndarray
     culled: int            # back faces removed
     clipped: int           # triangles that crossed the near plane
+
+    world = property(lambda self: self.triangles.world)
+    normals = property(lambda self: self.triangles.normals)
+    face_normal = property(lambda self: self.triangles.face_normal)
+    object = property(lambda self: self.triangles.object)
+    face = property(lambda self: self.triangles.face)
+    polygon = property(lambda self: self.triangles.polygon)
 
     @property
     def depth(self) -> np.ndarray:
@@ -57,43 +124,47 @@ class Geometry:
     def __len__(self):
         return len(self.source)
 
+    @cached_property
+    def interpolation(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per image-space triangle, ``anchor`` (T, 2) and ``coeff`` (T, 3, 3): at image point
+        (x, y), ``n_j = coeff[j, 0] (x - ax) + coeff[j, 1] (y - ay) + coeff[j, 2]`` for the
+        three barycentrics j of the source triangle, with ``sum_j n_j = 1 / z`` (camera z) and
+        ``b_j = n_j z`` the perspective-correct barycentrics.
 
-def prepare(scene: Scene, cull_backfaces: bool = True) -> Geometry:
-    """Run the object-space stage for ``scene``'s camera."""
-    cam = scene.camera
-    world, normals, objects, faces, polygons = [], [], [], [], []
-    polygon_base = 0
-    for oid, obj in enumerate(scene.objects):
-        mesh = obj.mesh
-        world.append(mesh.corners)
-        normals.append(mesh.vertex_normals[mesh.faces])
-        objects.append(np.full(len(mesh.faces), oid, dtype=np.int32))
-        faces.append(np.arange(len(mesh.faces), dtype=np.int32))
-        polygons.append(mesh.polygons + polygon_base)
-        polygon_base += int(mesh.polygons.max()) + 1
-    world = np.concatenate(world)
-    normals = np.concatenate(normals)
-    objects = np.concatenate(objects)
-    raw_normal = np.cross(world[:, 1] - world[:, 0], world[:, 2] - world[:, 0])
-    length = np.linalg.norm(raw_normal, axis=1, keepdims=True)
-    face_normal = np.divide(raw_normal, length, out=np.zeros_like(raw_normal), where=length > 0)
+        Screen-space barycentrics ``l_k`` are linear in (x, y), ``l_k / z_k`` too, and so are
+        their sums with the clipped vertices' barycentrics ``bary``: everything a fragment
+        needs is three linear functions, anchored at the first vertex for precision.
+        """
+        x, y, inv_z = self.xy[..., 0], self.xy[..., 1], 1.0 / self.depth
+        ax, ay = x[:, 0], y[:, 0]
+        # Edge function of the side (i, j) opposite vertex k: l_k = (y_i - y_j) x + (x_j - x_i) y + ...
+        i, j = [1, 2, 0], [2, 0, 1]
+        per_x, per_y = y[:, i] - y[:, j], x[:, j] - x[:, i]             # (T, 3): d l_k / dx, d l_k / dy
+        at_anchor = (x[:, i] - ax[:, None]) * (y[:, j] - ay[:, None]) - (x[:, j] - ax[:, None]) * (y[:, i] - ay[:, None])
+        twice_area = at_anchor.sum(axis=1)
+        scale = inv_z / np.where(twice_area == 0, 1.0, twice_area)[:, None]   # l_k / z_k per unit edge function
+        per_vertex = np.stack([per_x * scale, per_y * scale, at_anchor * scale], axis=-1)   # (T, 3 vertices, 3)
+        coeff = np.einsum("tkc,tkj->tjc", per_vertex, self.bary)
+        return np.stack([ax, ay], axis=1), coeff
 
+
+def prepare(scene: Scene, camera: Camera | None = None, cull_backfaces: bool = True) -> Geometry:
+    """Run the object-space stage for ``scene`` seen by ``camera`` (default the scene's)."""
+    cam = scene.camera if camera is None else camera
+    tri = scene.triangles
     # Back-face detection: V from the eye to the polygon; V . N > 0 means a back face.
-    v_dot_n = np.einsum("ij,ij->i", world[:, 0] - cam.eye, raw_normal)
+    v_dot_n = np.einsum("ij,ij->i", tri.world[:, 0] - cam.eye, tri.cross)
     backfacing = v_dot_n > 0
-    two_sided = np.array([o.two_sided for o in scene.objects])[objects]
-    keep = (length[:, 0] > 0) & (v_dot_n != 0)
+    keep = np.any(tri.cross != 0, axis=1) & (v_dot_n != 0)
     if cull_backfaces:
-        keep &= ~backfacing | two_sided
-    culled = int(np.count_nonzero(backfacing & ~two_sided)) if cull_backfaces else 0
+        keep &= ~backfacing | tri.two_sided
+    culled = int(np.count_nonzero(backfacing & ~tri.two_sided)) if cull_backfaces else 0
 
     source = np.nonzero(keep)[0]
-    camera_pts = cam.to_camera(world[source])
+    camera_pts = cam.to_camera(tri.world[source])
     source, camera_pts, bary, clipped = clip_near(source, camera_pts, cam.near)
-    return Geometry(world=world, normals=normals, face_normal=face_normal, object=objects,
-                    face=np.concatenate(faces), polygon=np.concatenate(polygons), backfacing=backfacing,
-                    source=source, camera=camera_pts, xy=cam.camera_to_image(camera_pts), bary=bary,
-                    culled=culled, clipped=clipped)
+    return Geometry(triangles=tri, view=cam, backfacing=backfacing, source=source, camera=camera_pts,
+                    xy=cam.camera_to_image(camera_pts), bary=bary, culled=culled, clipped=clipped)
 
 
 def clip_near(source, pts, near):

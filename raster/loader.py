@@ -12,7 +12,7 @@ from . import mesh as meshes
 from . import validate
 from .camera import Camera
 from .errors import SceneError, where
-from .lights import DirectionalLight, PointLight
+from .lights import LIGHT_TYPES
 from .scene import Material, Object, Scene
 
 SHAPES = {
@@ -72,13 +72,12 @@ def scene_from_dict(data: dict, source: str = "<scene>", base=Path(".")) -> Scen
     for i, table in enumerate(_tables(data, "light", source)):
         label = f"[[light]] #{i + 1}"
         kind = table.get("type", "point")
+        if kind not in LIGHT_TYPES:
+            raise SceneError(where(source, label, "key 'type'", f"expected one of {', '.join(map(repr, LIGHT_TYPES))}, "
+                                   f"got {kind!r}"))
+        cls = LIGHT_TYPES[kind]
         rest = {k: v for k, v in table.items() if k != "type"}
-        if kind == "point":
-            lights.append(_build(source, label, rest, {"position", "intensity", "attenuation"}, PointLight))
-        elif kind == "directional":
-            lights.append(_build(source, label, rest, {"direction", "intensity"}, DirectionalLight))
-        else:
-            raise SceneError(where(source, label, "key 'type'", f"expected 'point' or 'directional', got {kind!r}"))
+        lights.append(_build(source, label, rest, cls.keys, cls))
 
     try:
         return Scene(camera, objects, lights, ambient=data.get("ambient", (0, 0, 0)),

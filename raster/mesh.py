@@ -8,6 +8,7 @@ polygon however it was triangulated).
 
 from __future__ import annotations
 
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -35,10 +36,16 @@ class Mesh:
         Whether the mesh bounds a solid (one-sided, back faces culled). By default it
         is found from the topology: every edge, with vertices welded by position,
         shared by exactly two faces that traverse it in opposite directions.
+
+    A mesh is immutable: its arrays are read-only copies, so what is derived from them
+    (normals, polygon frames, convexity) is computed once and kept.
     """
 
+    #: Vertex normals within this of their face normal count as the face normal (flat).
+    FLAT_TOLERANCE = 1e-9
+
     def __init__(self, vertices, faces, normals=None, *, polygons=None, closed=None):
-        vertices = np.asarray(vertices, dtype=np.float64)
+        vertices = np.array(vertices, dtype=np.float64)
         if vertices.ndim != 2 or vertices.shape[1] != 3 or len(vertices) < 3:
             raise SceneError(f"mesh vertices: expected an (N, 3) array with N >= 3, got shape {vertices.shape}")
         if not np.all(np.isfinite(vertices)):
@@ -50,8 +57,8 @@ class Mesh:
             raise SceneError(f"mesh faces: expected integer vertex indices, got {faces.dtype}")
         if faces.min() < 0 or faces.max() >= len(vertices):
             raise SceneError(f"mesh faces: vertex index out of range 0..{len(vertices) - 1}")
-        self.vertices = vertices
-        self.faces = faces.astype(np.int64)
+        self.vertices = _frozen(vertices)
+        self.faces = _frozen(faces.astype(np.int64))
         if normals is not None:
             normals = np.asarray(normals, dtype=np.float64)
             if normals.shape != vertices.shape:
@@ -59,33 +66,35 @@ class Mesh:
             length = np.linalg.norm(normals, axis=1, keepdims=True)
             if not np.all(np.isfinite(normals)) or np.any(length == 0):
                 raise SceneError("mesh normals: expected finite, non-zero vectors")
-            normals = normals / length
+            normals = _frozen(normals / length)
         self.given_normals = normals
         if polygons is None:
             polygons = np.arange(len(faces))
-        polygons = np.asarray(polygons, dtype=np.int64)
+        polygons = np.array(polygons, dtype=np.int64)
         if polygons.shape != (len(faces),):
             raise SceneError(f"mesh polygons: expected shape ({len(faces)},), got {polygons.shape}")
-        self.polygons = polygons
+        if polygons.min() < 0:
+            raise SceneError("mesh polygons: expected polygon ids >= 0")
+        self.polygons = _frozen(polygons)
         self.closed = _is_closed(vertices, self.faces) if closed is None else bool(closed)
 
     def __repr__(self):
         return f"Mesh({len(self.vertices)} vertices, {len(self.faces)} faces, closed={self.closed})"
 
-    @property
+    @cached_property
     def corners(self) -> np.ndarray:
         """(M, 3, 3) vertex positions of every face."""
-        return self.vertices[self.faces]
+        return _frozen(self.vertices[self.faces])
 
-    @property
+    @cached_property
     def face_normals(self) -> np.ndarray:
         """(M, 3) unit face normals from the counter-clockwise winding (0 for degenerate faces)."""
         p = self.corners
         n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
         length = np.linalg.norm(n, axis=1, keepdims=True)
-        return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+        return _frozen(np.divide(n, length, out=np.zeros_like(n), where=length > 0))
 
-    @property
+    @cached_property
     def vertex_normals(self) -> np.ndarray:
         """(N, 3) unit vertex normals: the given ones, else the normalised sum of face normals."""
         if self.given_normals is not None:
@@ -95,7 +104,42 @@ class Mesh:
         for k in range(3):
             np.add.at(summed, self.faces[:, k], fn)
         length = np.linalg.norm(summed, axis=1, keepdims=True)
-        return np.divide(summed, length, out=np.zeros_like(summed), where=length > 0)
+        return _frozen(np.divide(summed, length, out=np.zeros_like(summed), where=length > 0))
+
+    @cached_property
+    def flat_faces(self) -> np.ndarray:
+        """(M,) True where a face's vertex normals are its face normal (to ``FLAT_TOLERANCE``):
+        every shading mode then lights it with one normal. Degenerate faces count as flat."""
+        fn = self.face_normals
+        degenerate = ~np.any(fn != 0, axis=1)
+        near = np.abs(self.vertex_normals[self.faces] - fn[:, None, :]) <= self.FLAT_TOLERANCE
+        return _frozen(degenerate | near.all(axis=(1, 2)))
+
+    @cached_property
+    def is_faceted(self) -> bool:
+        """True when every face is flat (see :attr:`flat_faces`): a polyhedron, not a curved surface."""
+        return bool(self.flat_faces.all())
+
+    @cached_property
+    def polygon_frames(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per polygon id (0 .. max): its area-weighted centroid (P, 3) and unit normal (P, 3)
+        (the sum of its triangles' area vectors, normalised; 0 for an unused id)."""
+        p = self.corners
+        cross = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+        area = 0.5 * np.linalg.norm(cross, axis=1)
+        count = int(self.polygons.max()) + 1
+        weight = np.bincount(self.polygons, area, minlength=count)
+        centroid = np.stack([np.bincount(self.polygons, area * c, minlength=count) for c in p.mean(axis=1).T], axis=1)
+        centroid /= np.where(weight == 0, 1.0, weight)[:, None]
+        normal = np.stack([np.bincount(self.polygons, c, minlength=count) for c in cross.T], axis=1)
+        length = np.linalg.norm(normal, axis=1, keepdims=True)
+        normal = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
+        return _frozen(centroid), _frozen(normal)
+
+    @cached_property
+    def is_convex(self) -> bool:
+        """True when no vertex lies in front of any face's plane (beyond 1e-9 of the mesh's size)."""
+        return convex(self.vertices, self.faces)
 
     def faceted(self) -> "Mesh":
         """The same surface with every face given its own vertices and its face normal."""
@@ -104,6 +148,28 @@ class Mesh:
         normals[np.linalg.norm(normals, axis=1) == 0] = (0.0, 0.0, 1.0)
         faces = np.arange(len(corners)).reshape(-1, 3)
         return Mesh(corners, faces, normals, polygons=self.polygons, closed=self.closed)
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
+
+
+def convex(vertices, faces, tolerance=1e-9) -> bool:
+    """True when no vertex lies in front of any face's plane (beyond ``tolerance`` times the size)."""
+    p = vertices[faces]
+    normal = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    length = np.linalg.norm(normal, axis=1)
+    good = length > 0
+    normal = normal[good] / length[good, None]
+    offset = np.einsum("ij,ij->i", normal, p[good, 0])
+    scale = tolerance * max(np.ptp(vertices, axis=0).max(), 1e-300)
+    points = np.unique(vertices, axis=0)
+    chunk = max(1, 2_000_000 // max(len(points), 1))
+    for s in range(0, len(normal), chunk):
+        if np.any(points @ normal[s:s + chunk].T - offset[s:s + chunk] > scale):
+            return False
+    return True
 
 
 def _is_closed(vertices, faces) -> bool:

@@ -1,117 +1,179 @@
-"""``raster.render``: object space, one visibility method, shading, the output image."""
+"""``raster.render``: the stages in order, with no method-specific branches.
+
+object space (``raster.geometry.prepare``) -> visibility (a ``raster.hsr`` method:
+fragments) -> shadows (a ``raster.shadows`` method) -> surface points and shading (a
+``raster.shading`` mode, in blocks of fragments) -> composite (``raster.composite``:
+one fragment per pixel, or weights from coverage and transparency) -> :class:`Image`.
+"""
 
 from __future__ import annotations
 
-import importlib
 import warnings
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import abuffer
+from . import composite
+from . import hsr as hsr_methods
+from . import shading as shading_modes
+from . import shadows as shadow_methods
 from .choose import choose
 from .errors import SceneError
 from .geometry import prepare
-from .record import SurfaceRecord, build_record
+from .image import Image
 from .scene import Scene, is_transparent
-from .shading import SHADING_MODES, shade, shading_normals
+from .shading import Frame, light_rgb
+from .surface import blocks
 
-#: Hidden-surface methods. Each is the module ``raster.<name>`` whose
-#: ``visible_triangles(scene, geometry)`` returns the image-space triangle seen at every
-#: pixel centre, (H, W) int64 with -1 for none, and a dict of statistics.
-METHODS = ("zbuffer", "scanline", "warnock", "abuffer", "backface")
-SHADOW_MODES = ("none",)
+#: The hidden-surface methods' names (the registry is ``raster.hsr.METHODS``).
+METHODS = tuple(hsr_methods.METHODS)
 
 
 class TransparencyWarning(UserWarning):
     """A method that resolves opaque surfaces only was given transparent materials (k_t > 0)."""
 
 
-@dataclass
-class Image:
-    """A rendered image and its arrays (AOVs); row 0 is the top of the image.
-
-    rgb : (H, W, 3) float32 linear radiance.
-    depth : (H, W) float32 distance from the eye along the pixel ray; inf = background.
-    object_id : (H, W) int32 index into ``scene.objects``; -1 = background.
-    face : (H, W) int32 face index in the object's mesh; -1 = background.
-    normal : (H, W, 3) float32 unit shading normal (world space); 0 = background.
-    shadow : (H, W, number of lights) float32 fraction of each light blocked (0 = lit).
-    record : the full surface record (float64 depth, barycentrics) behind the arrays.
-    stats : what the methods measured (counts, fragments, subdivision, ...).
-    """
-
-    rgb: np.ndarray
-    depth: np.ndarray
-    object_id: np.ndarray
-    face: np.ndarray
-    normal: np.ndarray
-    shadow: np.ndarray
-    record: SurfaceRecord
-    stats: dict = field(default_factory=dict)
-
-    @property
-    def size(self) -> tuple[int, int]:
-        """(width, height) in pixels."""
-        return self.rgb.shape[1], self.rgb.shape[0]
-
-
 def render(scene: Scene, hsr: str = "zbuffer", shading: str = "phong", shadows: str = "none", *,
-           split_intersections: bool = True, max_fragments: int | None = None) -> Image:
+           per_light: bool = False, **options) -> Image:
     """Render ``scene``.
 
     Parameters
     ----------
-    hsr : the hidden-surface method, one of ``raster.METHODS``, or ``"auto"`` for the
-        cheapest method exact for the scene (see ``raster.choose``; the choice and its
-        reason are in ``stats["choice"]``).
+    hsr : the hidden-surface method, a name in ``raster.hsr.METHODS`` (zbuffer, scanline,
+        warnock, abuffer, backface), or ``"auto"`` for the cheapest method exact for the
+        scene (``raster.choose``; the choice and its reason are in ``stats["choice"]``).
     shading : ``"flat"``, ``"gouraud"``, ``"phong"``, or ``"auto"`` (as for ``hsr``).
-    shadows : ``"none"`` (shadow maps and volumes are not built yet).
-    split_intersections : scan-line only; False keeps the textbook method that compares
-        depths once per span and fails on interpenetrating polygons.
-    max_fragments : A-buffer only; refuse scenes with more fragments than this
-        (default ``raster.abuffer.MAX_FRAGMENTS``).
+    shadows : a name in ``raster.shadows.SHADOWS``: ``"none"``.
+    per_light : also return each light's contribution (``Image.per_light``).
+    options : keyword options of the chosen method or shadow method, e.g.
+        ``split_intersections`` (scanline: False keeps the textbook method that compares
+        depths once per span and fails on interpenetrating polygons) and
+        ``max_fragments`` (abuffer: refuse scenes with more fragments than this).
     """
     if not isinstance(scene, Scene):
         raise SceneError(f"render: expected a raster.Scene, got {type(scene).__name__}")
-    if hsr not in METHODS + ("auto",):
-        raise SceneError(f"render hsr: expected one of {', '.join(METHODS)} or 'auto', got {hsr!r}")
-    if shading not in SHADING_MODES + ("auto",):
-        raise SceneError(f"render shading: expected one of {', '.join(SHADING_MODES)} or 'auto', got {shading!r}")
-    if split_intersections is not True and hsr != "scanline":
-        raise SceneError(f"render split_intersections: applies to hsr='scanline' only, not {hsr!r}")
-    if max_fragments is not None and hsr != "abuffer":
-        raise SceneError(f"render max_fragments: applies to hsr='abuffer' only, not {hsr!r}")
     choice = None
     if "auto" in (hsr, shading):
         choice = choose(scene)
         hsr = choice.hsr if hsr == "auto" else hsr
         shading = choice.shading if shading == "auto" else shading
-    if shadows not in SHADOW_MODES:
-        raise SceneError(f"render shadows: expected 'none' (shadow maps and volumes are not implemented yet), "
-                         f"got {shadows!r}")
-    if hsr != "abuffer" and is_transparent(scene):
+    method = hsr_methods.get(hsr)
+    mode = shading_modes.get(shading)
+    shadow_method = shadow_methods.get(shadows)
+    method_options, shadow_options = _route(options, method, shadow_method)
+    if not isinstance(per_light, bool):
+        raise SceneError(f"render per_light: expected True or False, got {per_light!r}")
+    if not method.transparency and is_transparent(scene):
         names = [repr(o.name) for o in scene.objects if o.material.kt > 0]
         listed = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
         warnings.warn(f"hsr={hsr!r} resolves opaque surfaces only: transparent materials (k_t > 0) of {listed} "
                       f"are rendered opaque; use hsr=\"abuffer\" for transparency", TransparencyWarning, stacklevel=2)
+
     geometry = prepare(scene)
-    if hsr == "abuffer":
-        # Colour from the fragment lists (coverage, transparency); the AOVs at pixel centres.
-        triangle, rgb, stats = abuffer.resolve_image(scene, geometry, shading, max_fragments)
-        record = build_record(geometry, scene.camera, triangle)
-        normal = shading_normals(scene, geometry, record, shading)
+    fragments = method.visible(scene, geometry, **method_options)
+    frame = Frame(scene, geometry, fragments, shadow_method(scene, geometry, **shadow_options))
+    out = _Output(scene, per_light)
+    shade = mode(frame).shade
+    if fragments.coverage is None:
+        for rows, pts in blocks(geometry, fragments):
+            out.write(fragments.pixel[rows], pts, shade(pts), frame, colour=True)
     else:
-        method = importlib.import_module(f"{__package__}.{hsr}")
-        options = {"split_intersections": split_intersections} if hsr == "scanline" else {}
-        triangle, stats = method.visible_triangles(scene, geometry, **options)
-        record = build_record(geometry, scene.camera, triangle)
-        rgb, normal = shade(scene, geometry, record, shading)
+        _composite(frame, fragments, shade, out)
     stats = {"triangles": scene.triangle_count, "culled": geometry.culled, "clipped": geometry.clipped,
-             "drawn": len(geometry), "hsr": hsr, "shading": shading, **stats}
+             "drawn": len(geometry), "hsr": hsr, "shading": shading, "shadows": shadows, **fragments.stats}
     if choice is not None:
         stats["choice"] = choice
-    h, w = triangle.shape
-    return Image(rgb=rgb.astype(np.float32), depth=record.depth.astype(np.float32),
-                 object_id=record.object_id, face=record.face, normal=normal.astype(np.float32),
-                 shadow=np.zeros((h, w, len(scene.lights)), dtype=np.float32), record=record, stats=stats)
+    return out.image(scene, fragments, geometry, stats)
+
+
+def _route(options, method, shadow_method):
+    """Split ``render``'s keyword options between the method and the shadow method."""
+    method_options, shadow_options = {}, {}
+    for key, value in options.items():
+        if key in method.options:
+            method_options[key] = value
+        elif key in shadow_method.options:
+            shadow_options[key] = value
+        else:
+            owners = [f"hsr={m.name!r}" for m in hsr_methods.METHODS.values() if key in m.options]
+            owners += [f"shadows={s.name!r}" for s in shadow_methods.SHADOWS.values() if key in s.options]
+            if owners:
+                raise SceneError(f"render {key}: applies to {' or '.join(owners)} only, not hsr={method.name!r}, "
+                                 f"shadows={shadow_method.name!r}")
+            raise SceneError(f"render: unknown option {key!r}")
+    return method_options, shadow_options
+
+
+def _composite(frame, fragments, shade, out):
+    """Shade every fragment, weigh them by coverage and transparency, and take the AOVs
+    from the fragments at the pixel centres."""
+    scene, geometry = frame.scene, frame.geometry
+    n_lights = len(scene.lights)
+    values = np.empty((len(fragments), 3 * (1 + (n_lights if out.per_light is not None else 0))), dtype=np.float32)
+    for rows, pts in blocks(geometry, fragments):
+        shaded = shade(pts)
+        rgb, per_light = _colour(frame, pts, shaded, out.per_light is not None)
+        values[rows, :3] = rgb
+        if per_light is not None:
+            values[rows, 3:] = per_light.reshape(len(pts), -1)
+    surface = geometry.object[geometry.source[fragments.triangle]]
+    opacity = 1.0 - scene.materials["kt"][surface]
+    weight, left = composite.coverage_weights(fragments, opacity, surface)
+    background = np.concatenate([scene.background, np.zeros(values.shape[1] - 3)])
+    blended = composite.blend(fragments, weight, left, values, background)
+    out.rgb[:] = blended[:, :3]
+    if out.per_light is not None:
+        out.per_light[:] = blended[:, 3:].reshape(-1, n_lights, 3)
+    centre = fragments.centres
+    for rows, pts in blocks(geometry, centre):
+        out.write(centre.pixel[rows], pts, shade(pts), frame, colour=False)
+
+
+def _colour(frame, pts, shaded, per_light: bool):
+    """Radiance (n, 3) of shaded points and, if asked, each light's part (n, L, 3)."""
+    kd, ks = frame.kd[pts.object], frame.ks[pts.object]
+    rgb = shaded.ambient.copy()
+    parts = np.empty((len(pts), len(frame.lights), 3), dtype=np.float32) if per_light else None
+    for i, light in enumerate(frame.lights):
+        term = light_rgb(light.intensity, kd, ks, shaded.a[i], shaded.b[i])
+        rgb += term
+        if per_light:
+            parts[:, i] = term
+    return rgb, parts
+
+
+class _Output:
+    """The image's buffers, flat over pixels, filled block by block."""
+
+    def __init__(self, scene, per_light):
+        w, h = scene.camera.size
+        n, n_lights = w * h, len(scene.lights)
+        self.rgb = np.empty((n, 3), dtype=np.float32)
+        self.rgb[:] = scene.background
+        self.depth = np.full(n, np.inf, dtype=np.float32)
+        self.object_id = np.full(n, -1, dtype=np.int32)
+        self.face = np.full(n, -1, dtype=np.int32)
+        self.normal = np.zeros((n, 3), dtype=np.float32)
+        self.shadow = np.zeros((n, n_lights), dtype=np.float32)
+        self.per_light = np.zeros((n, n_lights, 3), dtype=np.float32) if per_light else None
+
+    def write(self, pixel, pts, shaded, frame, colour: bool):
+        """Store a block's AOVs at ``pixel`` and, with ``colour``, its radiance."""
+        if colour:
+            rgb, parts = _colour(frame, pts, shaded, self.per_light is not None)
+            self.rgb[pixel] = rgb
+            if parts is not None:
+                self.per_light[pixel] = parts
+        self.depth[pixel] = pts.depth
+        self.object_id[pixel] = pts.object
+        self.face[pixel] = frame.geometry.face[pts.source]
+        self.normal[pixel] = shaded.normal
+        self.shadow[pixel] = shaded.blocked.T
+
+    def image(self, scene, fragments, geometry, stats) -> Image:
+        w, h = scene.camera.size
+        n_lights = len(scene.lights)
+        return Image(rgb=self.rgb.reshape(h, w, 3), depth=self.depth.reshape(h, w),
+                     object_id=self.object_id.reshape(h, w), face=self.face.reshape(h, w),
+                     normal=self.normal.reshape(h, w, 3), shadow=self.shadow.reshape(h, w, n_lights),
+                     per_light=None if self.per_light is None else self.per_light.reshape(h, w, n_lights, 3),
+                     scene=scene, fragments=fragments, geometry=geometry, stats=stats)

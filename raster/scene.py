@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 
 from . import validate
 from .camera import Camera
 from .errors import SceneError
-from .lights import DirectionalLight, PointLight
+from .lights import Light
 from .mesh import Mesh
 
 SPECULAR_MODELS = ("blinn", "phong")
@@ -24,6 +26,8 @@ class Material:
     ns : float, the specular (Phong) exponent; default 32.
     kt : float in [0, 1], transparency coefficient; default 0 (opaque).
     specular : ``"blinn"`` (N.H, default) or ``"phong"`` (V.R).
+
+    A material is immutable (scenes keep tables made from it).
     """
 
     def __init__(self, name="default", kd=(0.5, 0.5, 0.5), ka=None, ks=0.0, ns=32.0, kt=0.0, specular="blinn"):
@@ -36,6 +40,14 @@ class Material:
         self.ns = validate.number(ns, f"material {name!r} ns", low=0)
         self.kt = validate.number(kt, f"material {name!r} kt", low=0, high=1)
         self.specular = validate.choice(specular, f"material {name!r} specular", SPECULAR_MODELS)
+        for array in (self.kd, self.ka, self.ks):
+            array.setflags(write=False)
+        self._frozen = True
+
+    def __setattr__(self, key, value):
+        if getattr(self, "_frozen", False):
+            raise AttributeError(f"material {self.name!r} is immutable: make a new raster.Material")
+        super().__setattr__(key, value)
 
     def __repr__(self):
         return (f"Material({self.name!r}, kd={self.kd.tolist()}, ka={self.ka.tolist()}, ks={self.ks.tolist()}, "
@@ -43,7 +55,9 @@ class Material:
 
 
 class Object:
-    """A named mesh with a material. Closed meshes are one-sided, open ones two-sided."""
+    """A named mesh with a material. Closed meshes are one-sided, open ones two-sided.
+
+    Immutable, like the scene that holds it (:meth:`with_material` makes a changed copy)."""
 
     def __init__(self, name, mesh, material=None):
         if not isinstance(name, str) or not name:
@@ -54,9 +68,15 @@ class Object:
             material = Material()
         if not isinstance(material, Material):
             raise SceneError(f"object {name!r} material: expected a raster.Material, got {type(material).__name__}")
-        self.name = name
-        self.mesh = mesh
-        self.material = material
+        self._name, self._mesh, self._material = name, mesh, material
+
+    name = property(lambda self: self._name)
+    mesh = property(lambda self: self._mesh)
+    material = property(lambda self: self._material)
+
+    def with_material(self, material) -> "Object":
+        """The same object with another material."""
+        return Object(self.name, self.mesh, material)
 
     @property
     def two_sided(self) -> bool:
@@ -69,13 +89,16 @@ class Object:
 class Scene:
     """Camera, objects, lights and the ambient intensity ``I_a`` (RGB).
 
-    ``background`` is the radiance of pixels that see no object (default black).
+    ``background`` is the radiance of pixels that see no object (default black). A
+    scene is immutable (``objects`` and ``lights`` are tuples), so what is derived from
+    it (the triangle table, the material table) is computed once; :meth:`with_size`
+    and :meth:`replace` make changed copies.
     """
 
     def __init__(self, camera, objects, lights=(), ambient=(0.0, 0.0, 0.0), background=(0.0, 0.0, 0.0)):
         if not isinstance(camera, Camera):
             raise SceneError(f"scene camera: expected a raster.Camera, got {type(camera).__name__}")
-        objects = list(objects)
+        objects = tuple(objects)
         if not objects:
             raise SceneError("scene objects: expected at least one object")
         names = set()
@@ -85,23 +108,70 @@ class Scene:
             if obj.name in names:
                 raise SceneError(f"scene objects: duplicate object name {obj.name!r}")
             names.add(obj.name)
-        lights = list(lights)
+        lights = tuple(lights)
         for light in lights:
-            if not isinstance(light, (PointLight, DirectionalLight)):
-                raise SceneError(f"scene lights: expected PointLight or DirectionalLight, got {type(light).__name__}")
-        self.camera = camera
-        self.objects = objects
-        self.lights = lights
-        self.ambient = validate.vector(ambient, "scene ambient", nonnegative=True)
-        self.background = validate.vector(background, "scene background", nonnegative=True)
+            if not isinstance(light, Light):
+                raise SceneError(f"scene lights: expected raster light objects (PointLight, DirectionalLight, ...), "
+                                 f"got {type(light).__name__}")
+        light_names = tuple(light.name or f"light{i}" for i, light in enumerate(lights))
+        if len(set(light_names)) != len(light_names):
+            raise SceneError(f"scene lights: duplicate light names in {list(light_names)}")
+        self._camera = camera
+        self._objects = objects
+        self._lights = lights
+        self.light_names = light_names
+        self._ambient = validate.vector(ambient, "scene ambient", nonnegative=True)
+        self._background = validate.vector(background, "scene background", nonnegative=True)
+        for array in (self._ambient, self._background):
+            array.setflags(write=False)
+
+    camera = property(lambda self: self._camera, doc="The :class:`raster.Camera`.")
+    objects = property(lambda self: self._objects, doc="The objects, a tuple; the object id is the index.")
+    lights = property(lambda self: self._lights, doc="The lights, a tuple; the light index is the position.")
+    ambient = property(lambda self: self._ambient, doc="(3,) the ambient intensity I_a.")
+    background = property(lambda self: self._background, doc="(3,) radiance of pixels that see nothing.")
 
     @property
     def triangle_count(self) -> int:
         return sum(len(o.mesh.faces) for o in self.objects)
 
+    @cached_property
+    def triangles(self):
+        """The scene-wide table of source triangles (:class:`raster.geometry.SourceTriangles`)."""
+        from .geometry import SourceTriangles
+
+        return SourceTriangles.of(self)
+
+    @cached_property
+    def materials(self) -> dict[str, np.ndarray]:
+        """Per-object material coefficients stacked into arrays indexed by object id (see
+        :func:`material_table`)."""
+        mats = [o.material for o in self.objects]
+        table = {
+            "ka": np.array([m.ka for m in mats]),
+            "kd": np.array([m.kd for m in mats]),
+            "ks": np.array([m.ks for m in mats]),
+            "ns": np.array([m.ns for m in mats]),
+            "kt": np.array([m.kt for m in mats]),
+            "phong": np.array([m.specular == "phong" for m in mats]),
+        }
+        for array in table.values():
+            array.setflags(write=False)
+        return table
+
     def with_size(self, size) -> "Scene":
         """The same scene seen by the same camera at another image size."""
-        return Scene(self.camera.with_size(size), self.objects, self.lights, self.ambient, self.background)
+        return self.replace(camera=self.camera.with_size(size))
+
+    def replace(self, **changes) -> "Scene":
+        """A copy with some of ``camera``, ``objects``, ``lights``, ``ambient``, ``background`` changed."""
+        fields = {"camera": self.camera, "objects": self.objects, "lights": self.lights, "ambient": self.ambient,
+                  "background": self.background}
+        unknown = set(changes) - set(fields)
+        if unknown:
+            raise SceneError(f"scene replace: unknown fields {sorted(unknown)} (expected {sorted(fields)})")
+        fields.update(changes)
+        return Scene(**fields)
 
     def __repr__(self):
         return f"Scene({len(self.objects)} objects, {len(self.lights)} lights, {self.camera!r})"
@@ -113,13 +183,6 @@ def is_transparent(scene) -> bool:
 
 
 def material_table(scene) -> dict[str, np.ndarray]:
-    """Per-object material coefficients stacked into arrays indexed by object id."""
-    mats = [o.material for o in scene.objects]
-    return {
-        "ka": np.array([m.ka for m in mats]),
-        "kd": np.array([m.kd for m in mats]),
-        "ks": np.array([m.ks for m in mats]),
-        "ns": np.array([m.ns for m in mats]),
-        "kt": np.array([m.kt for m in mats]),
-        "phong": np.array([m.specular == "phong" for m in mats]),
-    }
+    """Per-object material coefficients stacked into arrays indexed by object id:
+    ``ka``, ``kd``, ``ks`` (O, 3), ``ns``, ``kt`` (O,), ``phong`` (O,) bool."""
+    return scene.materials

@@ -63,3 +63,10 @@ def boolean(value, name):
     if not isinstance(value, (bool, np.bool_)):
         raise SceneError(f"{name}: expected true or false, got {value!r}")
     return bool(value)
+
+
+def name(value, label):
+    """An optional name: None or a non-empty string."""
+    if value is not None and (not isinstance(value, str) or not value):
+        raise SceneError(f"{label}: expected a non-empty string, got {value!r}")
+    return value

@@ -21,9 +21,10 @@ import numpy as np
 import pytest
 
 import raster
-from raster import abuffer, zbuffer
+from raster import composite
+from raster.hsr import abuffer, zbuffer
 from raster.geometry import prepare
-from raster.illumination import illuminate
+from raster.shading.illumination import illuminate
 from raster.render import TransparencyWarning
 from raster.scene import material_table
 
@@ -119,7 +120,8 @@ def radiance_on_plane(scene, oid, z_plane):
     to_eye = scene.camera.eye - p
     to_eye /= np.linalg.norm(to_eye, axis=1, keepdims=True)
     normal = np.broadcast_to([0.0, 0.0, 1.0], p.shape)
-    rad = illuminate(p, normal, to_eye, np.full(len(p), oid), material_table(scene), scene.lights, scene.ambient)
+    rad = illuminate(p, normal, to_eye, np.full(len(p), oid), material_table(scene), scene.lights,
+                     scene.ambient).radiance
     h, w = scene.camera.size[1], scene.camera.size[0]
     return rad.reshape(h, w, 3)
 
@@ -226,7 +228,8 @@ def _soup_scene():
 def test_pixel_centre_choice_is_the_zbuffers_triangle(name):
     scene = _soup_scene() if name == "soup" else raster.load_scene(SCENE_DIR / name).with_size((64, 48))
     geometry = prepare(scene)
-    chosen, stats = abuffer.visible_triangles(scene, geometry)
+    frags = abuffer.visible(scene, geometry)
+    chosen, stats = frags.triangle_buffer(), frags.stats
     expected, _ = zbuffer.visible_triangles(scene, geometry)
     assert np.array_equal(chosen, expected)
     img, ref = raster.render(scene, hsr="abuffer"), quiet_render(scene, hsr="zbuffer")
@@ -240,14 +243,17 @@ def test_pixel_centre_choice_is_the_zbuffers_triangle(name):
 @pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
 def test_single_surface_pixels_shade_exactly_as_the_zbuffer(shading):
     scene = raster.load_scene(SCENE_DIR / "spheres.toml").with_size((80, 60))
-    buffer = abuffer.build(scene, prepare(scene), shading)
-    rgb = abuffer.colour(buffer, scene.background)
+    frags = abuffer.visible(scene, prepare(scene))
+    w, h = scene.camera.size
+    count = np.bincount(frags.pixel, minlength=w * h).reshape(h, w)
+    # the notes' single-surface pixels: one whole opaque fragment, nothing kept behind it
+    single = (np.bincount(frags.pixel, frags.coverage == 1.0, minlength=w * h).reshape(h, w) > 0) & (count == 1)
+    assert frags.stats["single_pixels"] == single.sum() and frags.stats["hidden_fragments"] > 0
+    rgb = raster.render(scene, hsr="abuffer", shading=shading).rgb
     ref = raster.render(scene, hsr="zbuffer", shading=shading)
-    single = buffer.depth > 0
-    assert single.sum() > 0.3 * single.size and (buffer.depth < 0).any()
+    assert single.sum() > 0.3 * single.size and (~single & (count > 0)).any()
     assert np.allclose(rgb[single], ref.rgb[single], rtol=1e-6, atol=0)
-    assert np.array_equal(buffer.pointer[single], np.full(single.sum(), -1))
-    empty = np.isinf(buffer.depth)
+    empty = count == 0
     assert np.array_equal(rgb[empty], np.broadcast_to(scene.background, rgb[empty].shape))
     assert np.isfinite(rgb).all()
 
@@ -293,10 +299,12 @@ def front_faces(scene, oid):
 def weights(scene, background):
     """(H, W) the sum of the A-buffer's fragment weights plus ``background`` times the
     background's: every fragment's intensity set to 1."""
-    buffer = abuffer.build(scene, prepare(scene), "flat")
-    buffer.rgb[:] = 1.0
-    buffer.intensity[buffer.depth > 0] = 1.0
-    return abuffer.colour(buffer, (background,) * 3)[..., 0]
+    geometry = prepare(scene)
+    frags = abuffer.visible(scene, geometry)
+    surface = geometry.object[geometry.source[frags.triangle]]
+    weight, left = composite.coverage_weights(frags, 1.0 - material_table(scene)["kt"][surface], surface)
+    w, h = scene.camera.size
+    return (np.bincount(frags.pixel, weight, minlength=w * h) + background * left).reshape(h, w)
 
 
 @pytest.mark.parametrize("theta", [3, 20, 45])
@@ -332,9 +340,10 @@ def test_fragments_are_every_overlapped_pixel_with_its_exact_area_and_mask():
     scenes = [edge_scene(3, size=(24, 20)), _soup_scene().with_size((24, 20))]
     for scene in scenes:
         geometry = prepare(scene)
-        frags, stats = abuffer.fragment_table(scene, geometry)
+        frags, _ = abuffer.fragment_table(scene, geometry)
+        stats = frags.stats
         w, h = scene.camera.size
-        got = {(int(p), int(t)): (a, m) for p, t, a, m in zip(frags.pixel, frags.triangle, frags.area, frags.mask)}
+        got = {(int(p), int(t)): (a, m) for p, t, a, m in zip(frags.pixel, frags.triangle, frags.coverage, frags.mask)}
         assert len(got) == len(frags)                                  # one fragment per pair
         expected = {}
         for t, tri in enumerate(geometry.xy):
@@ -349,7 +358,7 @@ def test_fragments_are_every_overlapped_pixel_with_its_exact_area_and_mask():
         assert all(abs(got[k][0] - a) <= 1e-9 and got[k][1] == bits for k, (a, bits) in expected.items())
         extra = [k for k in got if k not in expected]                 # touching only, or a tiny area
         assert all(got[k][0] <= 1e-12 for k in extra)
-        whole = frags.area == 1.0
+        whole = frags.coverage == 1.0
         assert np.all(frags.mask[whole] == abuffer.FULL) and whole.any()
         assert stats["slivers"] == np.count_nonzero(frags.mask == 0)
         if scene is scenes[0]:
@@ -633,7 +642,7 @@ def test_deep_overlap_reports_fragments_per_pixel_and_resolves_every_layer():
         centre = o.mesh.vertices.mean(axis=0)[None]
         to_eye = (scene.camera.eye - centre) / np.linalg.norm(scene.camera.eye - centre)
         refl = illuminate(centre, np.array([[0.0, 0.0, 1.0]]), to_eye, np.array([oid]), materials, scene.lights,
-                          scene.ambient)[0]
+                          scene.ambient).radiance[0]
         kt = o.material.kt
         expected = np.where(inside[oid][..., None], (1 - kt) * refl + kt * expected, expected)
     clean = np.all(inside | outside, axis=0)
@@ -644,14 +653,14 @@ def test_deep_overlap_reports_fragments_per_pixel_and_resolves_every_layer():
 def test_fragment_bound_refuses_with_a_clear_error(monkeypatch):
     scene = raster.load_scene(SCENE_DIR / "deep_overlap.toml").with_size((64, 48))
     geometry = prepare(scene)
-    _, stats = abuffer.fragment_table(scene, geometry)
-    total = stats["fragments"]
+    frags, _ = abuffer.fragment_table(scene, geometry)
+    total = frags.stats["fragments"]
     with pytest.raises(raster.SceneError) as info:
-        abuffer.visible_triangles(scene, geometry, max_fragments=total - 1)
+        abuffer.visible(scene, geometry, max_fragments=total - 1)
     message = str(info.value)
     assert f"{total} fragments" in message and f"max_fragments={total - 1}" in message
     assert "'wall'" in message and "64x48" in message and "\n" not in message
-    abuffer.visible_triangles(scene, geometry, max_fragments=total)          # at the bound: fine
+    abuffer.visible(scene, geometry, max_fragments=total)          # at the bound: fine
     monkeypatch.setattr(abuffer, "MAX_FRAGMENTS", 1000)
     with pytest.raises(raster.SceneError, match="exceed the bound max_fragments=1000"):
         raster.render(scene, hsr="abuffer")

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import raster
-from raster import zbuffer
+from raster.hsr import depthkey, zbuffer
 from raster.bench import WORKLOADS, build_workload, run_bench
-from raster.rasterize import edge_x
+from raster.hsr.rasterize import edge_x
 
 # -- the benchmark command ----------------------------------------------------------------------
 
@@ -149,7 +149,7 @@ def test_zbuffer_ids_equal_the_brute_force_nearest_plane(seed, large):
     assert np.array_equal(triangle, got)
     seen = got >= 0
     assert np.all(np.isinf(z[~seen])) and np.all(np.isinf(best[~seen]))
-    _, shift = zbuffer.depth_key_layout(len(xy))
+    _, shift = depthkey.layout(len(xy))
     assert np.allclose(z[seen], best[seen], rtol=2.0 ** (int(shift) - 52) + 1e-12, atol=0)
 
 

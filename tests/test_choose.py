@@ -30,7 +30,7 @@ def test_flat_shading_is_chosen_only_where_it_is_exact():
     phong = raster.render(scene, shading="phong").rgb
     assert np.allclose(flat, phong, rtol=1e-6, atol=0)
     # a point light breaks the condition, and flat shading is then visibly wrong
-    scene.lights = [raster.PointLight((1, 2, 1), (3, 3, 3))]
+    scene = scene.replace(lights=[raster.PointLight((1, 2, 1), (3, 3, 3))])
     assert choose(scene).shading == "phong"
     assert np.abs(raster.render(scene, shading="flat").rgb - raster.render(scene, shading="phong").rgb).max() > 0.01
 
@@ -43,5 +43,6 @@ def test_smooth_surfaces_and_specular_need_phong():
 
 def test_transparency_needs_the_abuffer():
     scene = raster.load_scene("scenes/cornell.toml")
-    scene.objects[-1].material = raster.Material("glass", kd=(0.5, 0.5, 0.5), kt=0.5)
+    glass = scene.objects[-1].with_material(raster.Material("glass", kd=(0.5, 0.5, 0.5), kt=0.5))
+    scene = scene.replace(objects=scene.objects[:-1] + (glass,))
     assert choose(scene).hsr == "abuffer"

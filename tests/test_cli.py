@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from raster.cli import main
-from raster.exr import read_exr
+from raster.output.exr import read_exr
 
 
 def run(*args):

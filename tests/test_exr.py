@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import raster
-from raster.exr import read_exr
-from raster.preview import to_srgb8
+from raster.output.exr import read_exr
+from raster.output.preview import to_srgb8
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import raster
-from raster.illumination import illuminate
+from raster.shading.illumination import illuminate
 from raster.scene import material_table
 
 from conftest import plane_points, plane_scene
@@ -61,7 +61,7 @@ def _single_point(light, material, normal=(0, 0, 1.0), eye=(0, 0, 1.0), point=(0
     scene = plane_scene(light, material)
     return illuminate(np.array([point], float), np.array([normal], float),
                       np.array([eye], float) / np.linalg.norm(eye), np.array([0]), material_table(scene),
-                      scene.lights, scene.ambient)[0]
+                      scene.lights, scene.ambient).radiance[0]
 
 
 def test_blinn_highlight_is_ks_il_at_the_mirror_direction():
@@ -117,10 +117,14 @@ def test_lights_add_up_and_blocked_fraction_scales_each_light():
         [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]), mat)], lights)
     args = (np.zeros((1, 3)), np.array([[0, 0, 1.0]]), np.array([[0, 0, 1.0]]), np.array([0]),
             material_table(scene), scene.lights, scene.ambient)
-    both = illuminate(*args)
-    first = illuminate(*args, blocked=np.array([[0.0, 1.0]]))
-    second = illuminate(*args, blocked=np.array([[1.0, 0.0]]))
+    terms = illuminate(*args)
+    both = terms.radiance
+    first = illuminate(*args, blocked=np.array([[0.0, 1.0]])).radiance
+    second = illuminate(*args, blocked=np.array([[1.0, 0.0]])).radiance
     d = np.sqrt(1.25)
     assert np.allclose(first, 0.5 * np.array([1, 2, 3]) * (1 / d) / d**2)
     assert np.allclose(second, 0.25)
     assert np.allclose(both, first + second)
+    # one direct term per light, the ambient term apart
+    assert np.allclose(terms.direct[0], first) and np.allclose(terms.direct[1], second)
+    assert np.array_equal(terms.ambient, np.zeros((1, 3)))

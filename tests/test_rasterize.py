@@ -9,7 +9,7 @@ evaluation of the rule as written in the module docstring, not from the code und
 import numpy as np
 import pytest
 
-from raster.rasterize import edge_x, fragments, row_groups, row_range, row_spans, sort_by_y, spans
+from raster.hsr.rasterize import edge_x, fragments, row_groups, row_range, row_spans, sort_by_y, spans
 
 W, H = 48, 40
 

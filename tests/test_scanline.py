@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 import raster
-from raster import scanline, zbuffer
+from raster.hsr import scanline, zbuffer
 from raster.geometry import prepare
-from raster.rasterize import edge_x, sort_by_y
+from raster.hsr.rasterize import edge_x, sort_by_y
 
 from conftest import raycast
 

@@ -5,7 +5,7 @@ import pytest
 
 import raster
 from raster.geometry import prepare
-from raster.illumination import illuminate
+from raster.shading.illumination import illuminate
 from raster.scene import material_table
 
 from conftest import plane_scene
@@ -55,7 +55,7 @@ def test_gouraud_interpolates_vertex_intensities():
     normals = tri.vertex_normals
     to_eye = cam.eye - tri.vertices
     vertex_i = illuminate(tri.vertices, normals, to_eye / np.linalg.norm(to_eye, axis=1, keepdims=True),
-                          np.zeros(3, int), material_table(scene), scene.lights, scene.ambient)
+                          np.zeros(3, int), material_table(scene), scene.lights, scene.ambient).radiance
     m = img.object_id == 0
     expected = img.record.bary[m] @ vertex_i
     assert np.allclose(img.rgb[m], expected, rtol=1e-6)
@@ -93,7 +93,7 @@ def test_two_sided_polygon_seen_from_behind_is_lit_with_flipped_normal():
 @pytest.mark.parametrize("mode", ["flat", "gouraud", "phong"])
 def test_background_pixels_get_the_background(mode):
     scene = raster.load_scene("scenes/spheres.toml")
-    scene.background = np.array([0.1, 0.2, 0.3])
+    scene = scene.replace(background=np.array([0.1, 0.2, 0.3]))
     img = raster.render(scene, shading=mode)
     assert np.allclose(img.rgb[img.object_id < 0], [0.1, 0.2, 0.3])
     assert np.all(np.isfinite(img.rgb))

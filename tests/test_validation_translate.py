@@ -8,7 +8,7 @@ import pytest
 import raster
 from raster import SceneError
 from validation import to_mitsuba
-from validation.translate import is_flat, physical_gaps
+from validation.translate import physical_gaps
 from validation.variant import mitsuba
 SCENE_DIR = Path(__file__).resolve().parent.parent / "scenes"
 
@@ -38,10 +38,10 @@ def test_shapes_are_the_same_triangles_keyed_by_name(spheres):
 
 
 def test_flat_and_smooth_meshes():
-    assert is_flat(raster.mesh.box())
-    assert is_flat(raster.mesh.sphere(smooth=False))
-    assert is_flat(raster.mesh.polygon([[0, 0, 0], [1, 0, 0], [0, 1, 0]]))
-    assert not is_flat(raster.mesh.sphere())
+    assert raster.mesh.box().is_faceted
+    assert raster.mesh.sphere(smooth=False).is_faceted
+    assert raster.mesh.polygon([[0, 0, 0], [1, 0, 0], [0, 1, 0]]).is_faceted
+    assert not raster.mesh.sphere().is_faceted
 
 
 def test_camera_film_and_sampler(spheres):

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import raster
-from raster import warnock, zbuffer
+from raster.hsr import warnock, zbuffer
 from raster.geometry import prepare
-from raster.rasterize import fragments, spans
-from raster.warnock import INSIDE, OUTSIDE, OVERLAPPING, SURROUNDING
+from raster.hsr.rasterize import fragments, spans
+from raster.hsr.warnock import INSIDE, OUTSIDE, OVERLAPPING, SURROUNDING
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
 

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from raster import DirectionalLight, Scene
+from raster import Scene
 from raster.files import write_atomically
 
 from .reference import Reference
@@ -58,11 +58,8 @@ def scene_digest(scene: Scene) -> str:
         m = obj.material
         put("object", obj.name, obj.mesh.vertices, obj.mesh.faces, obj.mesh.vertex_normals, obj.two_sided,
             m.kd, m.ka, m.ks, m.ns, m.kt, m.specular)
-    for light in scene.lights:
-        if isinstance(light, DirectionalLight):
-            put("directional", light.direction, light.intensity)
-        else:
-            put("point", light.position, light.intensity, light.attenuation)
+    for name, light in zip(scene.light_names, scene.lights):
+        put("light", name, *light.digest())
     put("ambient", scene.ambient, "background", scene.background)
     return h.hexdigest()
 

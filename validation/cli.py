@@ -11,8 +11,8 @@ from raster.errors import SceneError
 
 def build_parser() -> argparse.ArgumentParser:
     from raster.cli import parse_size
-    from raster.render import METHODS
-    from raster.shading import SHADING_MODES
+    from raster.hsr import METHODS
+    from raster.shading import SHADING
 
     parser = argparse.ArgumentParser(prog="validation", description="Check the raster renderer against Mitsuba 3.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -23,7 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("scene", help="scene file (TOML, see DESIGN §5)")
     compare.add_argument("--hsr", default="zbuffer", choices=list(METHODS) + ["auto"],
                          help="raster hidden-surface method (default zbuffer; auto: the cheapest exact one)")
-    compare.add_argument("--shading", default="phong", choices=list(SHADING_MODES) + ["auto"],
+    compare.add_argument("--shading", default="phong", choices=list(SHADING) + ["auto"],
                          help="raster shading mode (default phong, which Mitsuba's interpolated normals reproduce)")
     compare.add_argument("--size", type=parse_size, metavar="WxH", help="image size, overriding the scene's")
     compare.add_argument("--report", metavar="DIR", help="write index.html, PNG images and the falloff plot here")
@@ -48,7 +48,7 @@ def main(argv=None) -> int:
 
 
 def _compare(args) -> int:
-    from raster.loader import load_scene
+    from raster import load_scene
 
     from .compare import compare
     from .report import write_report

@@ -29,8 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import raster
-from raster import Scene, SceneError
-from raster.geometry import prepare
+from raster import Scene, SceneError, prepare
 from raster.scene import is_transparent
 
 from . import metrics
@@ -195,11 +194,11 @@ def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, 
         raise SceneError(f"compare raster_scene: expected a raster.Scene, got {type(raster_scene).__name__}")
     if raster_scene.camera.size != scene.camera.size:
         raise SceneError(f"compare: raster_scene size {raster_scene.camera.size} differs from {scene.camera.size}")
-    image = raster.render(raster_scene, **render_options)
+    image = raster.render(raster_scene, per_light=True, **render_options)
     # The methods actually used ("auto" resolved by the raster).
     options = {"hsr": image.stats["hsr"], "shading": image.stats["shading"], "shadows": "none",
                **{k: v for k, v in render_options.items() if k not in ("hsr", "shading")}}
-    geometry = prepare(raster_scene)
+    geometry = image.geometry
     ref = reference if reference is not None else make_reference(scene)
     gaps = physical_gaps(scene)
     notes = [f"physical cross-check leaves out {gap}" for gap in gaps.values()]
@@ -214,8 +213,7 @@ def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, 
     vis = metrics.visibility(scene, geometry, geometry if raster_scene is scene else prepare(scene), image, ref)
     masks = metrics.comparable(scene, image, ref)
     error = metrics.relative_error(image.rgb, ref.rgb)
-    singles = [raster.render(Scene(raster_scene.camera, raster_scene.objects, [light]), **render_options).rgb
-               for light in raster_scene.lights]
+    singles = [image.per_light[:, :, i] for i in range(len(raster_scene.lights))]
     radiance = {
         "textbook_lit": metrics.summarize(error[masks["away"] & masks["lit"]]),
         "textbook_all": metrics.summarize(error[masks["away"] & ~masks["terminator"]]),

@@ -25,8 +25,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from raster import DirectionalLight
-
 EDGE_TIE_PIXELS = 1e-3
 LIT_COSINE = 1e-4
 DEPTH_TIE = 1e-5          # relative depth difference below which two surfaces are a tie
@@ -75,13 +73,12 @@ def source_index(scene, object_id, face) -> np.ndarray:
 def light_cosines(scene, position, normal) -> np.ndarray:
     """(..., L) N.L of every light at the given points and normals."""
     out = np.zeros(position.shape[:-1] + (len(scene.lights),))
+    points, normals = position.reshape(-1, 3), normal.reshape(-1, 3)
     for i, light in enumerate(scene.lights):
-        if isinstance(light, DirectionalLight):
-            to_light = np.broadcast_to(-light.direction, position.shape)
-        else:
-            to_light = light.position - position
+        # the mean direction of the light's samples (its only one for point-like lights)
+        to_light = light.samples(points).direction.mean(axis=0)
         length = np.linalg.norm(to_light, axis=-1, keepdims=True)
-        out[..., i] = np.sum(normal * to_light / np.where(length == 0, 1.0, length), axis=-1)
+        out[..., i] = np.sum(normals * to_light / np.where(length == 0, 1.0, length), axis=-1).reshape(out.shape[:-1])
     return out
 
 
@@ -273,7 +270,7 @@ def closed_form(scene, light, material, plane_point, plane_normal, two_sided, xs
     if two_sided:
         n[np.sum(n * (cam.eye - p), axis=1) < 0] *= -1
     v = -rays
-    if isinstance(light, DirectionalLight):
+    if light.at_infinity:
         to_light = np.tile(-light.direction, (len(p), 1))
         dist = np.full(len(p), np.inf)
         scale = np.ones(len(p))
@@ -281,7 +278,7 @@ def closed_form(scene, light, material, plane_point, plane_normal, two_sided, xs
         to_light = light.position - p
         dist = np.linalg.norm(to_light, axis=1)
         to_light = to_light / dist[:, None]
-        scale = light.attenuate(dist)
+        scale = attenuation(light.attenuation, dist)
     n_dot_l = np.sum(n * to_light, axis=1)
     if material.specular == "phong":
         cos_spec = np.sum(v * (2 * n_dot_l[:, None] * n - to_light), axis=1)
@@ -294,6 +291,17 @@ def closed_form(scene, light, material, plane_point, plane_normal, two_sided, xs
     return value, dist, np.degrees(np.arccos(np.clip(n_dot_l, -1, 1)))
 
 
+def attenuation(spec, d) -> np.ndarray:
+    """The textbook's f(d) written out here, not the raster's: ``1/d^2``, ``1`` or
+    ``min(1, 1/(a0 + a1 d + a2 d^2))`` for ``spec`` "inverse-square", "none" or (a0, a1, a2)."""
+    if spec == "inverse-square":
+        return 1.0 / (d * d)
+    if spec == "none":
+        return np.ones_like(d)
+    a0, a1, a2 = spec
+    return np.minimum(1.0, 1.0 / (a0 + a1 * d + a2 * d * d))
+
+
 def planar_patches(geometry):
     """Polygons shaded with one normal: {polygon id: (object, point on plane, unit normal)}.
 
@@ -301,7 +309,7 @@ def planar_patches(geometry):
     vertex normals equal it (flat in every shading mode), to 1e-9.
     """
     fn = geometry.face_normal
-    flat_vertices = np.all(np.abs(geometry.normals - fn[:, None, :]) <= 1e-9, axis=(1, 2))
+    flat_vertices = geometry.triangles.flat
     result = {}
     order = np.argsort(geometry.polygon, kind="stable")
     bounds = np.flatnonzero(np.diff(geometry.polygon[order])) + 1
@@ -342,7 +350,7 @@ def falloff(scene, geometry, image, ref, single_light_images, masks) -> list[Pro
             obj = scene.objects[obj_index]
             region = usable & (poly_ref == p)
             ys, xs = np.nonzero(region)
-            if isinstance(light, DirectionalLight):
+            if light.at_infinity:
                 anchor = len(ys) // 2
             else:
                 foot = light.position - np.dot(light.position - point, normal) * normal

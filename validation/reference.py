@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from raster import Scene, SceneError
-from raster.scene import material_table
 
 from .translate import PLUGIN_SETS, check_spp, light_key, to_mitsuba
 
@@ -79,7 +78,7 @@ def _render(mi, scene, plugins, spp, shadows):
     from .plugins import reference_integrator
 
     mi_scene = mi.load_dict(to_mitsuba(scene, plugins=plugins, spp=spp))
-    ambient = material_table(scene)["ka"] * scene.ambient
+    ambient = scene.materials["ka"] * scene.ambient
     integrator = reference_integrator(mi, eye=scene.camera.eye, objects=[o.name for o in scene.objects],
                                       lights=[light_key(i) for i in range(len(scene.lights))], ambient=ambient,
                                       background=scene.background, shadows=shadows)

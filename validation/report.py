@@ -19,7 +19,7 @@ import numpy as np
 
 from raster import SceneError
 from raster.files import write_atomically
-from raster.preview import write_png
+from raster import write_png
 
 from .metrics import relative_error
 

@@ -23,7 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from raster import DirectionalLight, PointLight, Scene, SceneError
+from raster import Scene, SceneError
+from raster.lights.base import rgb
 from raster.scene import is_transparent
 
 PLUGIN_SETS = ("textbook", "physical")
@@ -35,19 +36,10 @@ def light_key(i: int) -> str:
     return f"light {i}"
 
 
-def is_flat(mesh) -> bool:
-    """True when every vertex normal equals its face's normal (no normals needed)."""
-    fn = mesh.face_normals
-    ok = np.linalg.norm(fn, axis=1) > 0
-    corners = mesh.vertex_normals[mesh.faces][ok]
-    return bool(np.all(np.abs(corners - fn[ok][:, None, :]) <= 1e-9))
-
-
 def physical_gaps(scene: Scene) -> dict[int, str]:
     """{light index: why} for the lights the physical plugins cannot reproduce (empty: none)."""
-    return {i: f"light {i}: attenuation {light.attenuation!r} has no physical twin"
-            for i, light in enumerate(scene.lights)
-            if isinstance(light, PointLight) and light.attenuation != "inverse-square"}
+    gaps = {i: light.physical_gap() for i, light in enumerate(scene.lights)}
+    return {i: f"light {i}: {gap}" for i, gap in gaps.items() if gap is not None}
 
 
 def check_spp(spp) -> int:
@@ -112,16 +104,12 @@ def to_mitsuba(scene: Scene, plugins: str = "textbook", spp: int = 1, lights=Non
     if transparency and is_transparent(scene):
         result["integrator"] = {"type": "volpath", "max_depth": 2}
     for i in chosen:
-        emitter = _emitter(scene.lights[i], plugins)
+        emitter = scene.lights[i].twin(plugins)
         if emitter is not None:
             result[light_key(i)] = emitter
     if plugins == "physical" and np.any(scene.ambient > 0):
         result["ambient"] = {"type": "constant", "radiance": {"type": "rgb", "value": scene.ambient.tolist()}}
     return result
-
-
-def _rgb(value) -> dict:
-    return {"type": "rgb", "value": np.asarray(value, dtype=np.float64).tolist()}
 
 
 def _bsdf(mi, obj, plugins, transparency):
@@ -130,17 +118,17 @@ def _bsdf(mi, obj, plugins, transparency):
         bsdf = {"type": "textbook", "kd": m.kd.tolist(), "ks": m.ks.tolist(), "ns": m.ns, "specular": m.specular,
                 "two_sided": obj.two_sided}
     else:
-        bsdf = {"type": "diffuse", "reflectance": _rgb(m.kd)}
+        bsdf = {"type": "diffuse", "reflectance": rgb(m.kd)}
         if obj.two_sided:
             bsdf = {"type": "twosided", "material": bsdf}
     if transparency and m.kt > 0:
-        bsdf = {"type": "mask", "opacity": _rgb([1.0 - m.kt] * 3), "material": bsdf}
+        bsdf = {"type": "mask", "opacity": rgb([1.0 - m.kt] * 3), "material": bsdf}
     return mi.load_dict(bsdf)
 
 
 def _mesh(mi, obj, bsdf):
     mesh = obj.mesh
-    smooth = not is_flat(mesh)
+    smooth = not mesh.is_faceted
     props = mi.Properties()
     props.set_id(obj.name)
     props["bsdf"] = bsdf
@@ -152,21 +140,3 @@ def _mesh(mi, obj, bsdf):
         params["vertex_normals"] = np.ravel(mesh.vertex_normals).astype(np.float32)
     params.update()
     return shape
-
-
-def _emitter(light, plugins):
-    if isinstance(light, DirectionalLight):
-        scale = np.pi if plugins == "physical" else 1.0
-        return {"type": "directional", "direction": light.direction.tolist(),
-                "irradiance": _rgb(scale * light.intensity)}
-    if plugins == "physical":
-        if light.attenuation != "inverse-square":
-            return None
-        return {"type": "point", "position": light.position.tolist(), "intensity": _rgb(np.pi * light.intensity)}
-    emitter = {"type": "textbook_point", "position": light.position.tolist(), "intensity": light.intensity.tolist()}
-    if isinstance(light.attenuation, tuple):
-        emitter.update(attenuation="quadratic", a0=light.attenuation[0], a1=light.attenuation[1],
-                       a2=light.attenuation[2])
-    else:
-        emitter["attenuation"] = light.attenuation
-    return emitter

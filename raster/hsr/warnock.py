@@ -42,9 +42,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import SceneError
+from ..errors import SceneError
+from . import depthkey
 from .rasterize import edge_slope, fragments, inverse_depth_planes, row_range, sorted_vertices
-from .zbuffer import EMPTY, depth_key_layout, fragment_keys, span_base
+from .registry import Method, opaque
+from .depthkey import EMPTY, span_base
 
 OUTSIDE, OVERLAPPING, INSIDE, SURROUNDING = 0, 1, 2, 3
 RELATIONS = ("outside", "overlapping", "inside", "surrounding")
@@ -624,7 +626,6 @@ def resolve_pixels(spans, planes, layout, area, tri, rects, width):
     pixels' indices (row * width + column), their triangles, and the number of fragments
     compared.
     """
-    index_bits = layout[0]
     best = np.full(4 * len(rects[0]), EMPTY, dtype=np.uint64)      # slot 4 area + 2 (row - y0) + (column - x0)
     compared = 0
     for start in range(0, len(tri), PIXEL_PAIRS):
@@ -644,13 +645,13 @@ def resolve_pixels(spans, planes, layout, area, tri, rects, width):
                 column = lo[on] + j
                 inv_z = a[on] * column
                 inv_z += base[on]
-                key = fragment_keys(inv_z, some_tri[on], layout)
+                key = depthkey.encode(inv_z, some_tri[on], layout)
                 np.minimum.at(best, slot0[on] + (column.astype(np.int64) + 2 * k), key)
                 compared += len(key)
     seen = (best != EMPTY).nonzero()[0]
     where = seen >> 2
     pixel = (rects[1][where] + (seen >> 1 & 1)) * width + rects[0][where] + (seen & 1)
-    return pixel, (best[seen] & np.uint64((1 << index_bits) - 1)).astype(np.int64), compared
+    return pixel, depthkey.triangle(best[seen], layout), compared
 
 
 def visible_triangles(scene, geometry):
@@ -687,7 +688,7 @@ def resolve(xy, depth, width, height):
         return np.full((height, width), -1, dtype=np.int64), stats
     a, b, c = inverse_depth_planes(xy, depth)
     planes = (pack(a, b), c)                               # 1/z = a x + b y + c
-    layout = depth_key_layout(n)
+    layout = depthkey.layout(n)
     done, stats = subdivide(polygon_table(xy, max(width, height)), planes, 2.0 ** (int(layout[1]) - 49), width,
                             height)
     single = tuple(np.concatenate(s) for s in zip(*done.single))
@@ -705,3 +706,7 @@ def resolve(xy, depth, width, height):
                                                          width)
     result[pixel] = ft
     return result.reshape(height, width), stats
+
+
+METHOD = Method("warnock", opaque(visible_triangles), "area subdivision: surrounding, intersecting, contained and "
+                "disjoint polygons, areas divided down to single pixels", cost=1.15)

@@ -29,10 +29,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import SceneError
-from .rasterize import expand, inverse_depth_planes, row_groups, row_range, row_spans
+from ..arrays import expand
+from ..errors import SceneError
+from . import depthkey
+from .depthkey import EMPTY, span_base
+from .rasterize import inverse_depth_planes, row_groups, row_range, row_spans
+from .registry import Method, opaque
 
-EMPTY = np.uint64(np.iinfo(np.uint64).max)
 #: Triangles with at least this many rows (in the image) take the tiled path with early
 #: rejection.
 LARGE_ROWS = 64
@@ -49,14 +52,6 @@ STEP_SPANS = 2048
 DECODE_PIXELS = 1 << 16
 #: Tiles drawn together on the tiled path (keeps the temporaries in cache).
 TILES_PER_PART = 128
-
-
-def depth_key_layout(n_triangles: int) -> tuple[int, np.uint64]:
-    """Bits for the triangle index and the right shift for the depth's float64 bits."""
-    index_bits = max(1, int(n_triangles - 1).bit_length())
-    if index_bits > 40:
-        raise ValueError(f"too many triangles for the depth key: {n_triangles}")
-    return index_bits, np.uint64(max(0, index_bits - 1))
 
 
 def visible_triangles(scene, geometry):
@@ -109,7 +104,7 @@ def _check(xy, depth, width, height):
 
 
 def _drawn(xy, depth, width, height) -> KeyBuffer:
-    buffer = KeyBuffer(width, height, depth_key_layout(max(len(xy), 1)))
+    buffer = KeyBuffer(width, height, depthkey.layout(max(len(xy), 1)))
     draw(buffer, xy, depth)
     return buffer
 
@@ -119,7 +114,7 @@ class KeyBuffer:
 
     The image padded to whole ``TILE_ROWS`` x ``TILE_COLUMNS`` tiles; ``tiled`` views it
     as (tile row, row in tile, tile column, column in tile). ``layout`` is the key layout
-    (index bits, shift) of :func:`depth_key_layout`.
+    (index bits, shift) of :func:`raster.hsr.depthkey.layout`.
     """
 
     def __init__(self, width, height, layout):
@@ -136,22 +131,18 @@ class KeyBuffer:
 
         Done in blocks of ``DECODE_PIXELS`` so that the keys are read from memory once.
         """
-        index_bits, shift = self.layout
         keys = self.keys if self.keys.shape == (self.height, self.width) else \
             np.ascontiguousarray(self.keys[:self.height, :self.width])
         flat = keys.reshape(-1)
         triangle = np.empty(flat.shape, dtype=np.int64)
         ids = triangle.view(np.uint64)
-        mask = np.uint64((1 << index_bits) - 1)
         for start in range(0, len(flat), DECODE_PIXELS):
             block = flat[start:start + DECODE_PIXELS]
             empty = block == EMPTY
-            np.bitwise_and(block, mask, out=ids[start:start + DECODE_PIXELS])
+            depthkey.triangle(block, self.layout, out=ids[start:start + DECODE_PIXELS])
             np.copyto(triangle[start:start + DECODE_PIXELS], -1, where=empty)
             if depth:
-                block >>= np.uint64(index_bits)
-                block <<= shift
-                np.copyto(block, np.uint64(0x7FF0000000000000), where=empty)      # inf
+                depthkey.depth_in_place(block, self.layout, empty)
         triangle = triangle.reshape(keys.shape)
         return (triangle, keys.view(np.float64)) if depth else triangle
 
@@ -168,37 +159,6 @@ def draw(buffer: KeyBuffer, xy, depth) -> None:
     small = np.flatnonzero(~large & (rows > 0))
     buffer.stats["small_triangles"] += len(small)
     _draw_small(buffer, xy, depth, small, rows[small], layout)
-
-
-def fragment_keys(inv_z, tri, layout):
-    """Depth keys of fragments from their 1/z (overwritten) and triangle index (broadcast).
-
-    Every method that must choose exactly the Z-buffer's triangle builds its keys here."""
-    index_bits, shift = layout
-    with np.errstate(divide="ignore"):       # 1/z = 0: a degenerate plane, z = inf
-        key = np.divide(1.0, inv_z, out=inv_z).view(np.uint64)
-    key >>= shift
-    key <<= np.uint64(index_bits)
-    key |= tri.astype(np.uint64, copy=False)
-    return key
-
-
-def span_base(planes, row, x0):
-    """``1/z`` at the span's first pixel centre minus ``a x0``: 1/z at column x is base + a x.
-
-    The expression ``(a (x0 + 1/2) + b (row + 1/2) + c) - a x0``, evaluated in this order.
-    """
-    a, b, c = planes
-    column = x0.astype(np.float64)
-    base = column + 0.5
-    base *= a
-    term = row + 0.5
-    term *= b
-    base += term
-    base += c
-    np.multiply(a, column, out=term)
-    base -= term
-    return base
 
 
 def _draw_small(buffer, xy, depth, small, rows, layout):
@@ -248,14 +208,14 @@ def _draw_spans(flat, stride, xy, depth, tri, rows, width, height, layout) -> in
         inv_z = column[:n] + k
         inv_z *= a[:n]
         inv_z += base[:n]
-        np.minimum.at(flat, start[:n] + k, fragment_keys(inv_z, key_tri[:n], layout))
+        np.minimum.at(flat, start[:n] + k, depthkey.encode(inv_z, key_tri[:n], layout))
     rest = having[steps:]
     if len(rest) and rest[0]:
         k = np.repeat(np.arange(steps, longest), rest)
         span = np.arange(len(k)) - np.repeat(np.cumsum(rest) - rest, rest)
         inv_z = a[span] * (x0[span] + k)
         inv_z += base[span]
-        np.minimum.at(flat, start[span] + k, fragment_keys(inv_z, key_tri[span], layout))
+        np.minimum.at(flat, start[span] + k, depthkey.encode(inv_z, key_tri[span], layout))
     return int(having.sum())
 
 
@@ -347,7 +307,7 @@ def _draw_tiles(buffer, farthest, fresh, table, local, tile_y, tile_x, tile, a, 
     rows = tile_y[:, None] * TILE_ROWS + np.arange(TILE_ROWS)
     columns = (tile_x[:, None] * TILE_COLUMNS + np.arange(TILE_COLUMNS))[:, None, :]
     inv_z = table.base[local[:, None], rows][:, :, None] + a[:, None, None] * columns
-    key = fragment_keys(inv_z, tri[:, None, None], layout)
+    key = depthkey.encode(inv_z, tri[:, None, None], layout)
     # Tiles the triangle does not cover entirely: EMPTY outside its spans.
     x0, x1 = table.x0[local[:, None], rows], table.x1[local[:, None], rows]
     left = tile_x[:, None] * TILE_COLUMNS
@@ -365,3 +325,7 @@ def _draw_tiles(buffer, farthest, fresh, table, local, tile_y, tile_x, tile, a, 
     fresh[tile] = False
     if farthest is not None:
         farthest[tile] = current.max(axis=(1, 2)) >> np.uint64(layout[0])
+
+
+METHOD = Method("zbuffer", opaque(visible_triangles), "depth buffer: every triangle scan-converted, the nearest "
+                "fragment kept per pixel by its depth key", cost=1.0)

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..arrays import expand
+
 
 def inverse_depth_planes(xy, depth):
     """Per triangle, (a, b, c) with ``1/z = a x + b y + c`` over image coordinates.
@@ -81,7 +83,7 @@ def row_range(xy, height):
     y = [xy[:, k, 1] for k in range(3)]
     top = np.minimum(np.minimum(y[0], y[1]), y[2])
     bottom = np.maximum(np.maximum(y[0], y[1]), y[2])
-    return _pixel_edge(top, height), _pixel_edge(bottom, height)
+    return first_centre(top, height), first_centre(bottom, height)
 
 
 def row_groups(count, merge=0):
@@ -129,7 +131,7 @@ def row_spans(xy, rows, width, height):
     each crossing is then ``edge_x``'s expression bit for bit.
     """
     xa, ya, xm, ym, xb, yb = sorted_vertices(xy)
-    first, last = _pixel_edge(ya.copy(), height), _pixel_edge(yb.copy(), height)
+    first, last = first_centre(ya.copy(), height), first_centre(yb.copy(), height)
     yc = (first + 0.5) + np.arange(rows, dtype=np.float64)[:, None]     # row centres, exact
     inside = yc < last + 0.5
     upper = yc < ym
@@ -149,7 +151,7 @@ def row_spans(xy, rows, width, height):
         sides = np.empty((2,) + dy.shape)
         np.minimum(x_long, dy, out=sides[0])
         np.maximum(x_long, dy, out=sides[1])
-        x0, x1 = _pixel_edge(sides, width)
+        x0, x1 = first_centre(sides, width)
     x1 -= x0                                                # >= 0 on the triangle's rows
     x1 *= inside
     x1 += x0
@@ -186,11 +188,11 @@ def spans(xy, width, height):
     return tri, row, x0, x1
 
 
-def _pixel_edge(x, width):
-    """First column (or row) whose centre is at or after ``x`` (overwritten), clipped to [0, width]."""
+def first_centre(x, size):
+    """First column (or row) whose centre is at or after ``x`` (overwritten), clipped to [0, size]."""
     x -= 0.5
     np.ceil(x, out=x)
-    return np.clip(x, 0, width, out=np.empty(x.shape, dtype=np.int64), casting="unsafe")
+    return np.clip(x, 0, size, out=np.empty(x.shape, dtype=np.int64), casting="unsafe")
 
 
 def fragments(tri, row, x0, x1, width):
@@ -199,10 +201,3 @@ def fragments(tri, row, x0, x1, width):
     column = x0[span] + offset
     pixel = (row * width)[span] + column
     return tri[span], pixel, column
-
-
-def expand(counts):
-    """For runs of ``counts`` (R,) items: each item's run and its offset in the run (0, 1, ...)."""
-    run = np.repeat(np.arange(len(counts)), counts)
-    offset = np.arange(len(run)) - (np.cumsum(counts) - counts)[run]
-    return run, offset

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SceneError
-from .files import write_atomically
+from ..errors import SceneError
+from ..files import write_atomically
 
 
 def write_exr(path, image) -> Path:

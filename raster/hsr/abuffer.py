@@ -37,34 +37,11 @@ pixel whose square the triangle overlaps with positive area.
   the fragment; a pixel wholly inside the triangle is shaded at its centre, exactly as
   the Z-buffer's.
 
-Resolution, front to back through a pixel's list, one layer at a time. A layer is a
-run of consecutive fragments of one surface (the notes' surface identifier) whose masks
-are disjoint: the triangles of a mesh that meet in the pixel; a fragment of another
-surface, or whose mask meets the layer's (a surface folding over itself), begins the
-next. Per subsample ``k`` a transmittance ``t_k`` (1 at the start) is kept for hiding,
-and for the pixel the weight ``U`` not yet given (1 at the start).
-
-* A fragment's estimate of its visible area is its exact area times the mean of ``t``
-  over its subsamples (its area times the fraction of it the nearer coverage leaves
-  visible, by the mask), ``t`` as it was before its layer. A fragment with no subsample
-  (a sliver between them, which the mask cannot place) takes the mean of ``t`` over
-  the whole pixel: it may lie anywhere behind the nearer layers, and its own layer,
-  whose triangles hold the subsamples around it, does not hide it. It hides nothing.
-* A layer whose areas sum to 1 (a fragment of area 1, or a mesh's triangles tiling the
-  pixel) covers the whole pixel and receives all that is left, ``U``, shared among its
-  fragments in proportion to their estimates. Any other layer receives its estimates,
-  scaled down to ``U`` if they exceed it.
-* A fragment of opacity ``1 - k_t`` receiving the visible area ``c`` adds
-  ``(1 - k_t) c I_refl``; then ``U -= (1 - k_t) c`` and ``t_k *= k_t`` at its
-  subsamples (the notes' ``I = (1 - k_t) I_refl + k_t I_trans``, per subsample). The
-  background receives the ``U`` left, so a pixel's weights are >= 0 and sum to 1.
-
-So a pixel crossed by a single edge gets the exact areas: the near side its area, the
-surface behind (whole, or a mesh tiling the pixel) the rest; so do the triangles on
-either side of a mesh edge, slivers among them; and where coverage is full the rule is
-the per-subsample transmittance one exactly (every weight is ``U``, the pixel's
-transmittance). Where layers that do not cover the pixel overlap (two edges of
-different surfaces in one pixel) the split is the mask's estimate.
+The fragments, with their masks, areas, depths and shading points, are handed on
+(:class:`raster.fragments.Fragments`); shading evaluates each one and
+:func:`raster.composite.coverage_weights` resolves the lists front to back (coverage and
+transparency). A pixel's list keeps only what can be seen: behind a whole-pixel opaque
+nearest fragment (the notes' single-surface pixel) nothing is kept.
 
 Transparency is per surface, as in the notes: ``k_t`` stands for the whole object
 (``T = t e^{-ad}`` folded into one coefficient). A closed transparent object adds its
@@ -76,20 +53,18 @@ while it builds the table and refuses beyond ``max_fragments`` with a SceneError
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from .errors import SceneError
+from ..arrays import radix_sort
+from ..errors import SceneError
+from ..fragments import Fragments
+from . import depthkey
+from .depthkey import span_base
 from .rasterize import fragments as expand_spans
 from .rasterize import inverse_depth_planes, spans
-from .record import SurfaceRecord, perspective_barycentrics
-from .scene import material_table
-from .shading import shade
-from .zbuffer import depth_key_layout
+from .registry import Method
 
 SUB_X, SUB_Y = 8, 4
-SUBSAMPLES = SUB_X * SUB_Y
 FULL = np.uint32(0xFFFFFFFF)
 #: Default bound on the fragments of one image (about 3.7 GB at the peak).
 MAX_FRAGMENTS = 20_000_000
@@ -98,244 +73,48 @@ MAX_FRAGMENTS = 20_000_000
 BYTES_PER_FRAGMENT = 184
 #: Work per batch of triangles, in (subsample row, pixel) pieces.
 BATCH_PIECES = 1 << 20
-#: Fragments shaded (and list pixels resolved) per step.
-CHUNK = 1 << 18
-#: A layer whose areas sum to at least 1 - WHOLE covers the whole pixel (rounding of the areas).
-WHOLE = 1e-9
 
 
-@dataclass
-class Fragments:
-    """The fragment table, sorted by pixel, then depth, then triangle; arrays are (F,).
-
-    pixel : int64 row * width + column; triangle : int64 image-space triangle.
-    mask : uint32 coverage bits (bit 8 j + i = subsample (i, j)).
-    centre : bool, the triangle covers the pixel centre.
-    area : float64 area of triangle ∩ pixel square, in pixels, (0, 1]; exactly 1 for a
-        pixel wholly inside the triangle.
-    depth : float64 camera z at the centre if covered, else at ``point``.
-    point : (F, 2) float64 image coordinates of the shading point, the centroid of
-        triangle ∩ pixel square (the pixel centre when the area is 1).
-    """
-
-    pixel: np.ndarray
-    triangle: np.ndarray
-    mask: np.ndarray
-    centre: np.ndarray
-    area: np.ndarray
-    depth: np.ndarray
-    point: np.ndarray
-
-    def __len__(self):
-        return len(self.pixel)
-
-    def take(self, index) -> "Fragments":
-        return Fragments(self.pixel[index], self.triangle[index], self.mask[index], self.centre[index],
-                         self.area[index], self.depth[index], self.point[index])
-
-
-@dataclass
-class ABuffer:
-    """The notes' A-buffer for one image; (H, W) arrays unless noted.
-
-    depth : float64 depth field: > 0 the camera z of the one surface covering the whole
-        pixel; < 0 minus the number of fragments in the pixel's list; inf no surface.
-    intensity : (H, W, 3) float64 RGB of single-surface pixels (0 elsewhere).
-    pointer : int64 the first row of the pixel's list in ``fragments`` (-1: no list).
-    fragments : the lists (single-surface pixels keep none), and per list fragment its
-        shaded fields: rgb (F, 3) RGB intensity, opacity (F,) = 1 - k_t, surface (F,) object id.
-    triangle : int64 image-space triangle at each pixel centre (-1: none).
-    stats : fragment counts (see ``build``).
-    """
-
-    depth: np.ndarray
-    intensity: np.ndarray
-    pointer: np.ndarray
-    fragments: Fragments
-    rgb: np.ndarray
-    opacity: np.ndarray
-    surface: np.ndarray
-    triangle: np.ndarray
-    stats: dict = field(default_factory=dict)
-
-
-def visible_triangles(scene, geometry, max_fragments=None):
-    """The A-buffer's choice at every pixel centre, (H, W) int64 (-1 = none), and statistics."""
-    frags, stats = fragment_table(scene, geometry, max_fragments)
-    width, height = scene.camera.size
-    chosen = centre_choice(frags)
-    triangle = np.full(width * height, -1, dtype=np.int64)
-    triangle[frags.pixel[chosen]] = frags.triangle[chosen]
-    return triangle.reshape(height, width), stats
-
-
-def resolve_image(scene, geometry, shading, max_fragments=None):
-    """Render with the A-buffer: pixel-centre triangles (H, W), RGB (H, W, 3) and statistics."""
-    buffer = build(scene, geometry, shading, max_fragments)
-    return buffer.triangle, colour(buffer, scene.background), buffer.stats
-
-
-def build(scene, geometry, shading, max_fragments=None) -> ABuffer:
-    """Scan-convert, shade and pack the fragments of ``scene`` into an A-buffer.
+def visible(scene, geometry, max_fragments=None) -> Fragments:
+    """The A-buffer's fragment lists and, separately, the fragments seen at the pixel centres.
 
     ``stats`` has ``fragments`` (all (pixel, triangle) pairs made), ``fragments_per_pixel_mean``
     (over all pixels) and ``_max``, ``slivers`` (fragments with area but no subsample),
-    ``single_pixels`` (no list), ``list_pixels``, ``hidden_fragments`` (behind a single
-    surface, never shaded), ``fragment_bound``.
+    ``single_pixels`` (the nearest fragment opaque and whole: nothing kept behind it),
+    ``list_pixels``, ``hidden_fragments`` (dropped behind a single surface),
+    ``fragment_bound``.
     """
-    width, height = scene.camera.size
-    n_pixels = width * height
-    frags, stats = fragment_table(scene, geometry, max_fragments)
-    chosen = centre_choice(frags)
-    triangle = np.full(n_pixels, -1, dtype=np.int64)
-    triangle[frags.pixel[chosen]] = frags.triangle[chosen]
-
-    materials = material_table(scene)
-    count = np.bincount(frags.pixel, minlength=n_pixels)
-    start = np.cumsum(count) - count
+    frags, covers_centre = fragment_table(scene, geometry, max_fragments)
+    chosen = centre_choice(frags.pixel, covers_centre)
+    width, height = frags.width, frags.height
+    count = np.bincount(frags.pixel, minlength=width * height)
     first = np.zeros(len(frags), dtype=bool)
-    first[start[count > 0]] = True
-    opaque = materials["kt"][geometry.object[geometry.source[frags.triangle]]] == 0
-    # A whole-pixel opaque nearest fragment: the notes' single-surface pixel, the rest hidden.
-    single = first & opaque & (frags.area == 1.0)
-    single_pixel = np.zeros(n_pixels, dtype=bool)
+    first[(np.cumsum(count) - count)[count > 0]] = True
+    kt = np.array([o.material.kt for o in scene.objects])
+    opaque = kt[geometry.object[geometry.source[frags.triangle]]] == 0
+    single = first & opaque & (frags.coverage == 1.0)
+    single_pixel = np.zeros(width * height, dtype=bool)
     single_pixel[frags.pixel[single]] = True
-    lists = frags.take(np.flatnonzero(~single_pixel[frags.pixel]))
-    single = frags.take(np.flatnonzero(single))
-
-    depth = np.full(n_pixels, np.inf)
-    depth[single.pixel] = single.depth
-    intensity = np.zeros((n_pixels, 3))
-    intensity[single.pixel] = _shade_fragments(scene, geometry, single, shading)
-    list_count = np.bincount(lists.pixel, minlength=n_pixels)
-    has_list = list_count > 0
-    depth[has_list] = -list_count[has_list]
-    pointer = np.full(n_pixels, -1, dtype=np.int64)
-    pointer[has_list] = (np.cumsum(list_count) - list_count)[has_list]
-    surface = geometry.object[geometry.source[lists.triangle]]
-    stats.update(single_pixels=len(single), list_pixels=int(has_list.sum()),
-                 hidden_fragments=int(stats["fragments"] - len(single) - len(lists)))
-    shape = (height, width)
-    return ABuffer(depth=depth.reshape(shape), intensity=intensity.reshape(*shape, 3),
-                   pointer=pointer.reshape(shape), fragments=lists,
-                   rgb=_shade_fragments(scene, geometry, lists, shading), opacity=1.0 - materials["kt"][surface],
-                   surface=surface, triangle=triangle.reshape(shape), stats=stats)
+    keep = np.flatnonzero(single | ~single_pixel[frags.pixel])
+    stats = frags.stats
+    stats.update(single_pixels=int(single.sum()),
+                 list_pixels=int(np.count_nonzero(count > 0) - single.sum()),
+                 hidden_fragments=int(len(frags) - len(keep)))
+    return Fragments(width, height, frags.pixel[keep], frags.triangle[keep], point=frags.point[keep],
+                     coverage=frags.coverage[keep], mask=frags.mask[keep], depth=frags.depth[keep],
+                     centre=Fragments(width, height, frags.pixel[chosen], frags.triangle[chosen]), stats=stats)
 
 
-def _shade_fragments(scene, geometry, frags: Fragments, shading) -> np.ndarray:
-    """RGB (F, 3): the shared shading at each fragment's shading point, CHUNK at a time."""
-    rgb = np.empty((len(frags), 3))
-    for s in range(0, len(frags), CHUNK):
-        part = frags.take(slice(s, s + CHUNK))
-        rgb[s:s + CHUNK] = shade(scene, geometry, fragment_record(geometry, scene.camera, part), shading)[0][0]
-    return rgb
-
-
-def colour(buffer: ABuffer, background) -> np.ndarray:
-    """Resolve the A-buffer into linear RGB (H, W, 3).
-
-    Single-surface pixels take their intensity field, empty ones the background. Lists
-    are resolved for blocks of list pixels at a time, one depth layer at a time.
-    """
-    h, w = buffer.depth.shape
-    out = buffer.intensity.reshape(-1, 3).copy()
-    depth = buffer.depth.reshape(-1)
-    out[np.isinf(depth)] = background
-    pointer = buffer.pointer.reshape(-1)
-    list_pixels = np.nonzero(depth < 0)[0]
-    for s in range(0, len(list_pixels), CHUNK):
-        block = list_pixels[s:s + CHUNK]
-        last = block[-1]
-        rows = slice(int(pointer[block[0]]), int(pointer[last] - depth[last]))   # a list's length is -depth
-        out[block] = _resolve_lists(buffer, block, rows, background)
-    return out.reshape(h, w, 3)
-
-
-def _resolve_lists(buffer: ABuffer, pixels, rows, background) -> np.ndarray:
-    """RGB (n, 3) of the list ``pixels`` (sorted), whose fragments are ``rows`` of the lists.
-
-    Two passes by the rule of the module docstring: the fragments' layers (the k-th
-    fragment of every list at a time), then front to back the k-th layer of every list
-    at a time, with per pixel the weight ``left`` not yet given and per subsample the
-    transmittance.
-    """
-    frags = buffer.fragments
-    pixel, mask, area = frags.pixel[rows], frags.mask[rows], frags.area[rows]
-    opacity, rgb = buffer.opacity[rows], buffer.rgb[rows]
-    local = np.searchsorted(pixels, pixel)
-    rank = np.arange(rows.start, rows.stop) - buffer.pointer.reshape(-1)[pixel]
-    layer = _layers(rank, mask, buffer.surface[rows])
-
-    transmittance = np.ones((len(pixels), SUBSAMPLES))
-    left = np.ones(len(pixels))
-    accum = np.zeros((len(pixels), 3))
-    order = _radix_sort(np.arange(len(layer)), layer)          # rows are by pixel, then rank
-    for k, step in enumerate(np.split(order, np.cumsum(np.bincount(layer))[:-1])):
-        p, m, a, alpha = local[step], mask[step], area[step], opacity[step]
-        starts = np.flatnonzero(np.r_[True, p[1:] != p[:-1]])
-        group = np.cumsum(np.r_[False, p[1:] != p[:-1]])
-        pix = p[starts]
-        u = left[pix]
-        if k == 0:                                   # nothing in front: t = 1
-            t, estimate = 1.0, a
-        else:
-            t = transmittance[pix]
-            seen = t.mean(axis=1)[group]             # slivers: anywhere in the pixel
-            some = np.flatnonzero(m != 0)
-            seen[some] = np.einsum("nk,nk->n", t[group[some]], unpack(m[some])) / np.bitwise_count(m[some])
-            estimate = a * seen
-        total, layer_area = np.add.reduceat(estimate, starts), np.add.reduceat(a, starts)
-        share = np.where((total > 0)[group], estimate / np.where(total > 0, total, 1.0)[group],
-                         a / np.where(layer_area > 0, layer_area, 1.0)[group])
-        scale = np.minimum(1.0, u / np.where(total > 0, total, 1.0))
-        cover = np.where((layer_area >= 1.0 - WHOLE)[group], u[group] * share, estimate * scale[group])
-        weight = alpha * cover
-        accum[pix] += np.stack([np.bincount(group, weight * c) for c in rgb[step].T], axis=1)
-        left[pix] = np.maximum(u - np.bincount(group, weight), 0.0)
-        # A layer is one surface (one opacity) with disjoint masks.
-        transmittance[pix] = t * (1.0 - alpha[starts, None] * unpack(np.bitwise_or.reduceat(m, starts)))
-    return accum + left[:, None] * np.asarray(background)
-
-
-def _layers(rank, mask, surface) -> np.ndarray:
-    """Layer index (F,) of each fragment in its list (rows by pixel, then rank): a new layer
-    where the surface changes or the mask meets the layer's masks so far.
-
-    Runs of one surface are found at once; only the runs whose masks overlap (a surface
-    folding over itself in the pixel) are walked, fragment by fragment, to split them.
-    """
-    start = (rank == 0) | (surface != np.roll(surface, 1))
-    runs = np.flatnonzero(start)
-    run = np.cumsum(start) - 1
-    clash = np.bitwise_count(np.bitwise_or.reduceat(mask, runs)) != np.add.reduceat(np.bitwise_count(mask), runs)
-    rows = np.flatnonzero(clash[run])
-    held = np.zeros(len(runs), dtype=np.uint32)
-    position = rows - runs[run[rows]]
-    for k in range(int(position.max(initial=-1)) + 1):
-        at = rows[position == k]
-        r, m = run[at], mask[at]
-        split = (m & held[r]) != 0
-        start[at[split]] = True
-        held[r] = np.where(split, m, held[r] | m)
-    count = np.cumsum(start)
-    return count - count[np.flatnonzero(rank == 0)][np.cumsum(rank == 0) - 1]
-
-
-def unpack(mask) -> np.ndarray:
-    """Coverage masks (n,) uint32 to (n, 32) float64 bits, column k = subsample k."""
-    as_bytes = np.ascontiguousarray(mask, dtype="<u4").view(np.uint8).reshape(-1, 4)
-    return np.unpackbits(as_bytes, axis=1, bitorder="little").astype(np.float64)
-
-
-def centre_choice(frags: Fragments) -> np.ndarray:
+def centre_choice(pixel, covers_centre) -> np.ndarray:
     """Rows of the fragments seen at the pixel centres: per pixel the first that covers it."""
-    rows = np.nonzero(frags.centre)[0]
-    _, first = np.unique(frags.pixel[rows], return_index=True)
+    rows = np.nonzero(covers_centre)[0]
+    _, first = np.unique(pixel[rows], return_index=True)
     return rows[first]
 
 
 def fragment_table(scene, geometry, max_fragments=None):
-    """All fragments of ``geometry``'s triangles, sorted, and their counts.
+    """All fragments of ``geometry``'s triangles, sorted (statistics in ``stats``), and whether
+    each covers its pixel's centre (F,) bool.
 
     Raises SceneError when there are more than ``max_fragments`` (default
     ``MAX_FRAGMENTS``); the table is then not kept (the rest is only counted, so the
@@ -350,7 +129,7 @@ def fragment_table(scene, geometry, max_fragments=None):
     n_pixels = width * height
     xy, z = geometry.xy, geometry.depth
     planes = inverse_depth_planes(xy, z)
-    index_bits, shift = depth_key_layout(max(len(xy), 1))
+    key_layout = depthkey.layout(max(len(xy), 1))
     parts, total = [], 0
     per_pixel = np.zeros(n_pixels, dtype=np.int64)
     for batch in _triangle_batches(xy, width, height):
@@ -380,23 +159,11 @@ def fragment_table(scene, geometry, max_fragments=None):
     a, b, c = (p[tri[off]] for p in planes)
     inv_centre[off] = a * point[off, 0] + b * point[off, 1] + c
     depth = 1.0 / inv_centre
-    key = ((depth.view(np.uint64) >> shift) << np.uint64(index_bits)) | tri.astype(np.uint64)
-    order = _radix_sort(np.argsort(key), pixel)                 # keys are unique: any sort
-    frags = Fragments(pixel[order], tri[order], mask[order], centre[order], area[order], depth[order],
-                      point[order])
-    return frags, stats
-
-
-def fragment_record(geometry, camera, frags: Fragments) -> SurfaceRecord:
-    """A (1, F) surface record of the fragments' shading points, for ``raster.shading.shade``."""
-    t = frags.triangle
-    px, py = frags.point[:, 0], frags.point[:, 1]
-    b_img, z = perspective_barycentrics(geometry.xy[t], geometry.depth[t], px, py)
-    source = geometry.source[t]
-    distance = z * np.linalg.norm(camera.pixel_directions(px, py), axis=-1)
-    return SurfaceRecord(triangle=t[None], source=source[None], object_id=geometry.object[source][None],
-                         face=geometry.face[source][None], depth=distance[None], camera_z=z[None],
-                         bary=np.einsum("nk,nkj->nj", b_img, geometry.bary[t])[None])
+    key = depthkey.encode_depth(depth, tri, key_layout)
+    order = radix_sort(np.argsort(key), pixel)                 # keys are unique: any sort
+    frags = Fragments(width, height, pixel[order], tri[order], point=point[order], coverage=area[order],
+                      mask=mask[order], depth=depth[order], stats=stats)
+    return frags, centre[order]
 
 
 def _batch_fragments(xy, planes, batch, width, height):
@@ -438,7 +205,7 @@ def _batch_fragments(xy, planes, batch, width, height):
     centre[0, c_band], centre[1, c_band] = c_x0, c_x1
     a, b, c = (p[batch] for p in planes)
     # The Z-buffer's arithmetic: 1/z at the span's first centre minus a x0, then + a x.
-    base[c_band] = (a[c_tri] * (c_x0 + 0.5) + b[c_tri] * (c_row + 0.5) + c[c_tri]) - a[c_tri] * c_x0
+    base[c_band] = span_base((a[c_tri], b[c_tri], c[c_tri]), c_row, c_x0)
     # Every column holding a subsample or the centre is the band's, whatever the rounding.
     has = sub[1] > sub[0]
     c0 = np.minimum(np.minimum(c0, np.where(has, sub[0] // SUB_X, width).min(axis=1)),
@@ -559,18 +326,6 @@ def polygon_area(x, y):
     return area, centroid
 
 
-def _radix_sort(order, values) -> np.ndarray:
-    """The permutation ``order`` stably re-sorted by ``values[order]`` (ints >= 0), 16 bits
-    at a time (NumPy's stable sort of 16-bit integers is a radix sort)."""
-    top, shift = int(values.max(initial=0)), 0
-    while True:
-        digit = ((values[order] >> shift) & 0xFFFF).astype(np.uint16)
-        order = order[np.argsort(digit, kind="stable")]
-        shift += 16
-        if top >> shift == 0:
-            return order
-
-
 def _triangle_batches(xy, width, height):
     """Consecutive triangle index ranges of about BATCH_PIECES pieces each (bounding-box estimate)."""
     x, y = xy[..., 0], xy[..., 1]
@@ -587,3 +342,10 @@ def _describe(scene) -> str:
     names = ", ".join(repr(o.name) for o in scene.objects[:3]) + (", ..." if len(scene.objects) > 3 else "")
     return (f"the scene of {len(scene.objects)} objects ({names}), {scene.triangle_count} triangles, "
             f"at {width}x{height} pixels")
+
+
+METHOD = Method("abuffer", visible, "Carpenter's fragment lists: 8x4 coverage masks for hiding, the exact clipped "
+                "area for colour; anti-aliasing and transparency (k_t front to back)",
+                options={"max_fragments": f"refuse scenes with more fragments than this (default {MAX_FRAGMENTS:,})"},
+                transparency=True, cost=3.5, not_exact=lambda scene: None,
+                exact_because="its fragment lists resolve transparency and coverage")

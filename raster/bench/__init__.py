@@ -34,7 +34,6 @@ Other hidden-surface methods (``methods``) are timed by their
 
 from __future__ import annotations
 
-import importlib
 import importlib.util
 import json
 import os
@@ -47,14 +46,14 @@ from pathlib import Path
 
 import numpy as np
 
-from . import zbuffer
-from .camera import Camera
-from .errors import SceneError
-from .files import write_atomically
-from .geometry import Geometry, prepare
-from .mesh import Mesh, polygon, sphere
-from .rasterize import spans
-from .scene import Object, Scene
+from ..camera import Camera
+from ..errors import SceneError
+from ..files import write_atomically
+from ..geometry import Geometry, prepare
+from ..hsr import zbuffer
+from ..hsr.rasterize import spans
+from ..mesh import Mesh, polygon, sphere
+from ..scene import Object, Scene
 
 WORKLOADS = ("W1", "W2", "W3", "W4")
 
@@ -327,7 +326,7 @@ def run_bench(workloads=WORKLOADS, repeats=11, methods=("zbuffer",), use_gl=True
     scale : image sizes (and W3's triangle count, by its square) times this (tests).
     out : text stream for the table (default stdout).
     """
-    from .render import METHODS
+    from ..hsr import METHODS
 
     out = out or sys.stdout
     workloads, methods = list(workloads), list(methods)
@@ -420,13 +419,16 @@ def _bench_methods(workload, methods, repeats):
     record, Phong shading: the picture a user waits for; the A-buffer resolves colour with
     its coverage, so only this time compares it fairly).
     """
-    from .render import render
+    from ..hsr import METHODS
+    from ..render import render
 
     def render_time(name):
         return time_call(lambda: render(workload.scene, hsr=name), repeats)[0]
 
-    reference, _, (expected, _) = time_call(lambda: zbuffer.visible_triangles(workload.scene, workload.geometry),
-                                            repeats)
+    def visible(name):
+        return METHODS[name].visible(workload.scene, workload.geometry).triangle_buffer()
+
+    reference, _, expected = time_call(lambda: visible("zbuffer"), repeats)
     reference_render = render_time("zbuffer")
     rows = [{"workload": workload.name, "method": "zbuffer", "median_s": reference, "ratio": 1.0,
              "render_s": reference_render, "render_ratio": 1.0, "agreement": 1.0, "note": ""}]
@@ -434,14 +436,7 @@ def _bench_methods(workload, methods, repeats):
         row = {"workload": workload.name, "method": name, "median_s": None, "ratio": None, "render_s": None,
                "render_ratio": None, "agreement": None, "note": ""}
         try:
-            module = importlib.import_module(f"{__package__}.{name}")
-        except ImportError as exc:
-            row["note"] = f"skipped: not importable ({exc})"
-            rows.append(row)
-            continue
-        try:
-            median, _, (triangle, _) = time_call(lambda: module.visible_triangles(workload.scene, workload.geometry),
-                                                 repeats)
+            median, _, triangle = time_call(lambda: visible(name), repeats)
             rendered = render_time(name)
         except SceneError as exc:
             row["note"] = f"not applicable: {exc}"

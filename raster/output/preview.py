@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import write_atomically
+from ..files import write_atomically
 
 
 def to_srgb8(rgb, exposure: float = 0.0) -> np.ndarray:

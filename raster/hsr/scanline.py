@@ -85,9 +85,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SceneError
-from .rasterize import fragments, inverse_depth_planes, sorted_vertices
-from .zbuffer import depth_key_layout, fragment_keys
+from ..arrays import ranges
+from ..errors import SceneError
+from . import depthkey
+from .rasterize import first_centre, fragments, inverse_depth_planes, sorted_vertices
+from .registry import Method, opaque
 
 #: Edge kinds: edge id = 3 * polygon + kind, with the polygon's vertices sorted by y
 #: (then x): 0 runs from the top to the bottom vertex, 1 from the top to the middle
@@ -164,7 +166,7 @@ class PolygonTable:
 def edge_table(xy, width, height) -> EdgeTable:
     """Build the ET of image-space triangles ``xy`` (T, 3, 2) for a width x height image."""
     xa, ya, xm, ym, xb, yb = sorted_vertices(xy)               # top, middle, bottom vertex
-    row_a, row_m, row_b = (_first_centre(y, height) for y in (ya, ym, yb))
+    row_a, row_m, row_b = (first_centre(y.copy(), height) for y in (ya, ym, yb))
     # Per edge id: the upper end (x0, y0), the lower end's y, the rows [first, last).
     first, last = _by_kind(row_a, row_a, row_m), _by_kind(row_b, row_m, row_b)
     x0, y0, y1 = _by_kind(xa, xa, xm), _by_kind(ya, ya, ym), _by_kind(yb, ym, yb)
@@ -188,13 +190,6 @@ def edge_table(xy, width, height) -> EdgeTable:
         f, d = first[order], dx[order]
     return EdgeTable(x=x0[order], y=y0[order], y_max=y1[order], dx=d, id=order, polygon=order // 3, first=f,
                      last=last[order])
-
-
-def _first_centre(v, size):
-    """First row (column) whose centre is at or after ``v``, clipped to [0, size]."""
-    v = v - 0.5
-    np.ceil(v, out=v)
-    return np.clip(v, 0, size, out=v).astype(np.int64)
 
 
 def _by_kind(long, upper, lower):
@@ -320,7 +315,7 @@ def _block(et: EdgeTable, aet, first, last, short_of, middle, steady) -> _Block:
     """
     start = np.maximum(et.first[aet], first)
     rows = np.minimum(et.last[aet], last) - start
-    row = _ranges(start, rows)
+    row = ranges(start, rows)
     long = np.repeat(aet, rows)
     by_row = _stable_order(row - first, last - first)          # row by row, each in AET order
     row, long = row[by_row], long[by_row]
@@ -416,12 +411,6 @@ class _Spans:
     pair_depth: np.ndarray
 
 
-def _ranges(starts, lengths):
-    """Concatenation of ``arange(s, s + l)`` for every (s, l)."""
-    offsets = np.cumsum(lengths) - lengths
-    return np.repeat(starts - offsets, lengths) + np.arange(lengths.sum())
-
-
 def _span_structure(block: _Block, pt: PolygonTable, width) -> _Spans:
     """In/out flags along the rows as running counts and sums; the polygons of every deep span.
 
@@ -437,7 +426,7 @@ def _span_structure(block: _Block, pt: PolygonTable, width) -> _Spans:
     count = np.cumsum(block.sign)
     total = np.cumsum(signed)
     column = np.empty(len(count) + 1, dtype=np.int64)
-    column[:-1], column[-1] = _first_centre(block.x, width), width
+    column[:-1], column[-1] = first_centre(block.x.copy(), width), width
     wide = column[1:] > column[:-1]
     single = np.flatnonzero(wide & (count == 1))
     is_deep = wide & (count >= 2)
@@ -454,7 +443,7 @@ def _span_structure(block: _Block, pt: PolygonTable, width) -> _Spans:
         # Occurrence i is "in" over spans flag_on .. flag_off - 1: list it in each deep one of them.
         flag_on, flag_off = block.flags()
         lengths = deep_before[flag_off] - deep_before[flag_on]
-        span = _ranges(deep_before[flag_on], lengths)
+        span = ranges(deep_before[flag_on], lengths)
         occurrence = np.repeat(np.arange(len(lengths)), lengths)[_stable_order(span, len(deep))]
     if len(occurrence) > len(block.row):            # more pairs than occurrences: each once
         polygon, a, depth = (arr[occurrence] for arr in _depths(block, pt, slice(None), width))
@@ -472,7 +461,7 @@ def _depths(block: _Block, pt: PolygonTable, occurrence, width):
     column i is ``depth + a * i``.
     """
     polygon = block.polygon[occurrence]
-    a, x0 = pt.a[polygon], _first_centre(block.x_left[occurrence], width)
+    a, x0 = pt.a[polygon], first_centre(block.x_left[occurrence], width)
     return polygon, a, (a * (x0 + 0.5) + pt.b[polygon] * (block.row[occurrence] + 0.5) + pt.c[polygon]) - a * x0
 
 
@@ -487,7 +476,7 @@ def _reused_rows(block: _Block, previous) -> np.ndarray:
         same[0] = np.array_equal(block.edges(slice(n[0])), previous)
     later = np.flatnonzero(same[1:]) + 1
     row = np.repeat(later, n[later])
-    k = _ranges(block.row_start[later], n[later])
+    k = ranges(block.row_start[later], n[later])
     same[row[block.edges(k) != block.edges(k - n[row])]] = False
     return same
 
@@ -546,7 +535,7 @@ def resolve(xy, depth, width, height, split_intersections=True):
     # Where the recurrence has run longest: each edge's last row.
     every, row = slice(None), et.last - 1
     stats["x_drift"] = float(np.abs(_incremental(et, every, row) - et.crossing(every, row)).max(initial=0))
-    layout = depth_key_layout(len(xy))
+    layout = depthkey.layout(len(xy))
     runs, pieces = [], []
     run = _Run(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
     for block in _blocks(et, height, BLOCK_CROSSINGS):
@@ -591,11 +580,11 @@ def _nearest(spans: _Spans, deep, column, layout, stats):
     if len(deep) == 0:
         return np.zeros(0, dtype=np.int64)
     lengths = spans.size[deep]
-    pairs = _ranges(spans.start[deep], lengths)
-    key = fragment_keys(spans.pair_depth[pairs] + spans.pair_a[pairs] * np.repeat(column, lengths),
+    pairs = ranges(spans.start[deep], lengths)
+    key = depthkey.encode(spans.pair_depth[pairs] + spans.pair_a[pairs] * np.repeat(column, lengths),
                 spans.pair_polygon[pairs], layout)
     stats["depth_evaluations"] += len(key)
-    return _polygon(np.minimum.reduceat(key, np.cumsum(lengths) - lengths), layout)
+    return depthkey.triangle(np.minimum.reduceat(key, np.cumsum(lengths) - lengths), layout)
 
 
 def _nearest_at_ends(spans: _Spans, first, last, layout, stats):
@@ -605,24 +594,19 @@ def _nearest_at_ends(spans: _Spans, first, last, layout, stats):
     inv_z = np.repeat(np.stack([first, last]).astype(np.float64), spans.size, axis=1)
     inv_z *= spans.pair_a
     inv_z += spans.pair_depth
-    key = fragment_keys(inv_z, spans.pair_polygon, layout)
+    key = depthkey.encode(inv_z, spans.pair_polygon, layout)
     stats["depth_evaluations"] += key.size
     if key.shape[1] == 2 * len(spans.deep):                   # two polygons in every span
         nearest = np.minimum(key[:, 0::2], key[:, 1::2])
     else:
         nearest = np.minimum.reduceat(key, spans.start, axis=1)
-    return _polygon(nearest, layout)
-
-
-def _polygon(key, layout):
-    """The polygon ids of depth keys."""
-    return (key & np.uint64((1 << layout[0]) - 1)).astype(np.int64)
+    return depthkey.triangle(nearest, layout)
 
 
 def _pair(spans: _Spans, deep, polygon):
     """The pair of ``polygon`` in each deep span ``deep`` (the polygon is in it)."""
     lengths = spans.size[deep]
-    pairs = _ranges(spans.start[deep], lengths)
+    pairs = ranges(spans.start[deep], lengths)
     return pairs[spans.pair_polygon[pairs] == np.repeat(polygon, lengths)]
 
 
@@ -681,3 +665,9 @@ def _split_spans(block, spans, layout, stats, pieces):
                        np.concatenate([_nearest(spans, deep, split - 1, layout, stats), right]))
         deep, lo, hi = np.concatenate([deep, deep]), np.concatenate([lo, split]), np.concatenate([split, hi])
     return visible
+
+
+METHOD = Method("scanline", opaque(visible_triangles), "edge table, active edge table and polygon table with "
+                "in/out flags; depths compared only where two flags are on",
+                options={"split_intersections": "split spans where the depth order changes (default True); "
+                         "False keeps the textbook method, wrong where polygons interpenetrate"}, cost=1.05)

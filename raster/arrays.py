@@ -1,0 +1,41 @@
+"""Array helpers shared by the stages: runs, ranges, a radix sort, unit vectors."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def expand(counts):
+    """For runs of ``counts`` (R,) items: each item's run and its offset in the run (0, 1, ...)."""
+    run = np.repeat(np.arange(len(counts)), counts)
+    offset = np.arange(len(run)) - (np.cumsum(counts) - counts)[run]
+    return run, offset
+
+
+def ranges(starts, lengths):
+    """Concatenation of ``arange(s, s + l)`` for every (s, l): ``starts[run] + offset`` of :func:`expand`."""
+    offsets = np.cumsum(lengths) - lengths
+    return np.repeat(starts - offsets, lengths) + np.arange(lengths.sum())
+
+
+def radix_sort(order, values) -> np.ndarray:
+    """The permutation ``order`` stably re-sorted by ``values[order]`` (ints >= 0), 16 bits
+    at a time (NumPy's stable sort of 16-bit integers is a radix sort)."""
+    top, shift = int(values.max(initial=0)), 0
+    while True:
+        digit = ((values[order] >> shift) & 0xFFFF).astype(np.uint16)
+        order = order[np.argsort(digit, kind="stable")]
+        shift += 16
+        if top >> shift == 0:
+            return order
+
+
+def unit_and_length(v):
+    """Vectors (..., 3) scaled to unit length (zero vectors stay zero), and their lengths (...)."""
+    length = np.sqrt(np.einsum("...j,...j->...", v, v))
+    return v / np.where(length == 0, 1, length)[..., None], length
+
+
+def unit(v):
+    """Vectors (..., 3) scaled to unit length; zero vectors stay zero."""
+    return unit_and_length(v)[0]

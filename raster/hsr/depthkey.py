@@ -1,0 +1,83 @@
+"""Depth keys: one 64-bit integer per fragment that orders fragments nearest first.
+
+A key holds a fragment's camera depth ``z`` (its float64 bits, which order like the
+numbers for z > 0) above its triangle index: the smallest key per pixel is the
+nearest fragment, and equal depths go to the lowest triangle index. Every method that
+must choose exactly the Z-buffer's triangle (the Z-buffer itself, the scan line's deep
+spans, Warnock's single pixels, the A-buffer's pixel-centre choice) builds its keys
+here, from reciprocal depths ``1/z = a x + b y + c`` evaluated with the same arithmetic
+(:func:`span_base`), so the methods agree bit for bit.
+
+The layout: ``index_bits`` low bits for the triangle index; the depth's float bits are
+shifted right by ``index_bits - 1`` (the sign bit is always 0 and is dropped), so z is
+kept to 53 - ``shift`` bits.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: The key of a pixel where nothing was drawn (larger than every fragment's key).
+EMPTY = np.uint64(np.iinfo(np.uint64).max)
+_INF_BITS = np.uint64(0x7FF0000000000000)
+
+
+def layout(n_triangles: int) -> tuple[int, np.uint64]:
+    """(index_bits, shift): bits for the triangle index and the right shift of the depth's bits."""
+    index_bits = max(1, int(n_triangles - 1).bit_length())
+    if index_bits > 40:
+        raise ValueError(f"too many triangles for the depth key: {n_triangles}")
+    return index_bits, np.uint64(max(0, index_bits - 1))
+
+
+def encode(inv_z, tri, key_layout) -> np.ndarray:
+    """Keys of fragments from their 1/z (float64, overwritten) and triangle index (broadcast)."""
+    index_bits, shift = key_layout
+    with np.errstate(divide="ignore"):       # 1/z = 0: a degenerate plane, z = inf
+        key = np.divide(1.0, inv_z, out=inv_z).view(np.uint64)
+    key >>= shift
+    key <<= np.uint64(index_bits)
+    key |= tri.astype(np.uint64, copy=False)
+    return key
+
+
+def encode_depth(z, tri, key_layout) -> np.ndarray:
+    """Keys of fragments from their camera z (float64) and triangle index."""
+    index_bits, shift = key_layout
+    key = (np.asarray(z, dtype=np.float64).view(np.uint64) >> shift) << np.uint64(index_bits)
+    return key | tri.astype(np.uint64, copy=False)
+
+
+def triangle(key, key_layout, out=None) -> np.ndarray:
+    """The triangle indices (int64) of keys (EMPTY keys give garbage: mask them)."""
+    mask = np.uint64((1 << key_layout[0]) - 1)
+    if out is None:
+        return (key & mask).astype(np.int64)
+    return np.bitwise_and(key, mask, out=out)
+
+
+def depth_in_place(key, key_layout, empty) -> np.ndarray:
+    """Decode keys (uint64, overwritten) to camera z (float64 view), inf where ``empty``."""
+    index_bits, shift = key_layout
+    key >>= np.uint64(index_bits)
+    key <<= shift
+    np.copyto(key, _INF_BITS, where=empty)
+    return key.view(np.float64)
+
+
+def span_base(planes, row, x0):
+    """``1/z`` at the span's first pixel centre minus ``a x0``: 1/z at column x is base + a x.
+
+    The expression ``(a (x0 + 1/2) + b (row + 1/2) + c) - a x0``, evaluated in this order.
+    """
+    a, b, c = planes
+    column = x0.astype(np.float64)
+    base = column + 0.5
+    base *= a
+    term = row + 0.5
+    term *= b
+    base += term
+    base += c
+    np.multiply(a, column, out=term)
+    base -= term
+    return base

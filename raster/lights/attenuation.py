@@ -1,0 +1,54 @@
+"""Intensity attenuation ``f(d)`` of a light at distance ``d``.
+
+* ``"inverse-square"`` (default): ``f(d) = 1 / d**2``, physical and unclamped, as
+  Mitsuba's ``point`` emitter of intensity ``pi * I_l`` gives for a diffuse reflectance;
+* ``[a0, a1, a2]``: the notes' ``f(d) = min(1, 1 / (a0 + a1 d + a2 d**2))``;
+* ``"none"``: ``f(d) = 1``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import validate
+from ..errors import SceneError
+
+MODES = ("inverse-square", "none")
+
+
+class Attenuation:
+    """One of the attenuation laws of the module docstring; ``spec`` is how it was given."""
+
+    def __init__(self, value="inverse-square", name="attenuation"):
+        if isinstance(value, Attenuation):
+            value = value.spec
+        if isinstance(value, str):
+            self.spec = validate.choice(value, name, MODES)
+        else:
+            coeffs = validate.vector(value, f"{name} [a0, a1, a2]", nonnegative=True)
+            if coeffs.sum() == 0:
+                raise SceneError(f"{name} [a0, a1, a2]: expected at least one positive coefficient")
+            self.spec = tuple(float(c) for c in coeffs)
+
+    @property
+    def physical(self) -> bool:
+        """True for the physical law 1/d^2."""
+        return self.spec == "inverse-square"
+
+    def __call__(self, d) -> np.ndarray:
+        """f(d) for distances ``d`` (array), in their float type."""
+        d = np.asarray(d)
+        if d.dtype.kind != "f":
+            d = d.astype(np.float64)
+        if self.spec == "inverse-square":
+            return 1 / np.maximum(d, np.finfo(d.dtype).tiny) ** 2
+        if self.spec == "none":
+            return np.ones_like(d)
+        a0, a1, a2 = (d.dtype.type(a) for a in self.spec)
+        return np.minimum(1, 1 / (a0 + a1 * d + a2 * d * d))
+
+    def twin(self) -> dict:
+        """The attenuation's properties of the ``textbook_point`` and ``textbook_spot`` plugins."""
+        if isinstance(self.spec, tuple):
+            return {"attenuation": "quadratic", "a0": self.spec[0], "a1": self.spec[1], "a2": self.spec[2]}
+        return {"attenuation": self.spec}

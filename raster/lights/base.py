@@ -1,0 +1,101 @@
+"""The light interface: every light answers for a batch of points with its samples.
+
+A light source is sampled at points on surfaces. For ``n`` points it returns ``S``
+samples each (one for point, directional and spot lights; one per patch of an area
+light), as a :class:`LightSamples`: the unit direction from each point towards the
+sample, the distance to it, and the intensity arriving there, ``colour * scale``, where
+``colour`` is the light's RGB intensity ``I_l`` and ``scale`` folds in the attenuation
+``f(d)`` and whatever else the light's model says (Warn's cos^p, cone and flaps, an
+area patch's size and angle). ``origin`` is the sample's position, the point a shadow
+method tests visibility against (None for a light at infinity: the points see it along
+``direction``). Shading never asks what kind of light it is; shadows never live inside
+a light.
+
+A light type is one class that sets :attr:`Light.kind` (its scene-file ``type``) and
+:attr:`Light.keys` (the keys of its ``[[light]]`` table), takes those keys as keyword
+arguments, implements :meth:`Light.samples`, :meth:`Light.twin` and :meth:`Light.digest`,
+and is registered with :func:`raster.lights.register`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+
+@dataclass
+class LightSamples:
+    """A light's samples at ``n`` points; arrays (S, n, ...) in the points' float type.
+
+    direction : (S, n, 3) unit vectors from the points towards the samples (``L``).
+    distance : (S, n) distance to the samples (inf for a light at infinity).
+    scale : (S, n) arriving intensity over ``colour`` (attenuation and the light's model).
+    colour : (3,) float64 RGB intensity ``I_l``.
+    origin : (S, 1 or n, 3) the samples' positions, or None for a light at infinity.
+    """
+
+    direction: np.ndarray
+    distance: np.ndarray
+    scale: np.ndarray
+    colour: np.ndarray
+    origin: np.ndarray | None
+
+    @property
+    def count(self) -> int:
+        """S, the number of samples per point."""
+        return self.direction.shape[0]
+
+
+class Light:
+    """Base of the light types (see the module docstring).
+
+    Every light has ``intensity`` (RGB ``I_l``, or the radiance of an area light) and an
+    optional ``name`` (the scene names unnamed lights ``light<i>``).
+    """
+
+    kind: ClassVar[str]
+    keys: ClassVar[frozenset]
+    #: True for lights whose direction is the same at every point (N.L constant on a plane).
+    at_infinity: ClassVar[bool] = False
+
+    name: str | None
+    intensity: np.ndarray
+
+    def samples(self, points: np.ndarray) -> LightSamples:
+        """The light's samples at world points (n, 3)."""
+        raise NotImplementedError
+
+    def twin(self, plugins: str) -> dict | None:
+        """The Mitsuba emitter dictionary that reproduces this light.
+
+        ``plugins="textbook"``: the exact twin (a Python plugin of ``validation`` where
+        Mitsuba has none); ``"physical"``: Mitsuba's own emitter, or None where the model
+        has no physical twin (:meth:`physical_gap` says why).
+        """
+        raise NotImplementedError
+
+    def physical_gap(self) -> str | None:
+        """Why the light has no physical twin, or None when it has one."""
+        return None
+
+    def digest(self) -> tuple:
+        """Everything the light's effect depends on, for caches of references."""
+        raise NotImplementedError
+
+    def __repr__(self):
+        fields = ", ".join(f"{k}={_plain(v)!r}" for k, v in self._fields().items())
+        return f"{type(self).__name__}({fields})"
+
+    def _fields(self) -> dict:
+        return {}
+
+
+def _plain(value):
+    return value.tolist() if isinstance(value, np.ndarray) else value
+
+
+def rgb(value) -> dict:
+    """A Mitsuba RGB value dictionary."""
+    return {"type": "rgb", "value": np.asarray(value, dtype=np.float64).tolist()}

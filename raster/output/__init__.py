@@ -1,0 +1,1 @@
+"""What a render writes: linear OpenEXR (:mod:`.exr`) and sRGB PNG previews (:mod:`.preview`)."""

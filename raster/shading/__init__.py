@@ -1,0 +1,38 @@
+"""Shading: the illumination model (:mod:`.illumination`) applied per polygon, per vertex or
+per point (:mod:`.modes`).
+
+:data:`SHADING` maps each ``shading=`` name to its mode class; a new mode is a class
+with ``name`` and ``shade(points)`` registered with :func:`register`.
+"""
+
+from __future__ import annotations
+
+from ..errors import SceneError
+from .frame import Frame
+from .illumination import Terms, illuminate, light_rgb, light_terms
+from .modes import Flat, Gouraud, Phong, Shaded
+
+SHADING: dict[str, type] = {}
+
+
+def register(mode: type) -> type:
+    """Make a shading mode available as ``shading=mode.name``; returns it."""
+    SHADING[mode.name] = mode
+    return mode
+
+
+def get(name) -> type:
+    """The shading mode named ``name``; a SceneError lists the known ones."""
+    if name not in SHADING:
+        raise SceneError(f"render shading: expected one of {', '.join(SHADING)} or 'auto', got {name!r}")
+    return SHADING[name]
+
+
+for _mode in (Flat, Gouraud, Phong):
+    register(_mode)
+
+#: The shading modes' names.
+SHADING_MODES = tuple(SHADING)
+
+__all__ = ["Flat", "Frame", "Gouraud", "Phong", "SHADING", "SHADING_MODES", "Shaded", "Terms", "get", "illuminate",
+           "light_rgb", "light_terms", "register"]

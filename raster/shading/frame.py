@@ -1,0 +1,57 @@
+"""What the shading modes share for one render: the scene's tables in float32, the lights,
+the shadow stage, and the per-block gathers."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..arrays import unit
+from .illumination import light_terms
+
+
+class Frame:
+    """One render's shading context.
+
+    scene, geometry : what is rendered; fragments : what visibility handed on;
+    shadows : the shadow stage (``raster.shadows``), whose ``blocked`` gives each light
+    sample's blocked fraction. Material coefficients are float32 tables by object id.
+    """
+
+    def __init__(self, scene, geometry, fragments, shadows):
+        self.scene, self.geometry, self.fragments, self.shadows = scene, geometry, fragments, shadows
+        self.lights = scene.lights
+        m = scene.materials
+        self.ka_ia = (m["ka"] * scene.ambient).astype(np.float32)
+        self.kd, self.ks = m["kd"].astype(np.float32), m["ks"].astype(np.float32)
+        self.ns, self.phong = m["ns"].astype(np.float32), m["phong"]
+        self.eye = scene.camera.eye
+
+    def used_sources(self) -> np.ndarray:
+        """(G,) bool: the source triangles that some fragment shows."""
+        used = np.zeros(len(self.geometry.triangles), dtype=bool)
+        for frags in {id(f): f for f in (self.fragments, self.fragments.centres)}.values():
+            used[self.geometry.source[frags.triangle]] = True
+        return used
+
+    def pixel_shadows(self, i, points32, pts, normal, samples=None):
+        """Light ``i``'s blocked fractions (S, n) at a block's points, or None where nothing is blocked.
+
+        ``samples`` are the light's samples at the points if already made."""
+        if self.shadows.none:
+            return None
+        if samples is None:
+            samples = self.lights[i].samples(points32)
+        return self.shadows.blocked(i, samples, pts, normal)
+
+
+def corner_terms(frame: Frame, points, normals, objects) -> tuple[np.ndarray, np.ndarray]:
+    """Every light's unshadowed scalars ``a``, ``b`` (L, n) at points (n, 3) with normals (n, 3)
+    on objects (n,): the values Gouraud and flat shading evaluate once and reuse."""
+    points = points.astype(np.float32)
+    normals = normals.astype(np.float32)
+    to_eye = unit(frame.eye.astype(np.float32) - points)
+    a = np.zeros((len(frame.lights), len(points)), dtype=np.float32)
+    b = np.zeros_like(a)
+    for i, light in enumerate(frame.lights):
+        a[i], b[i] = light_terms(light.samples(points), normals, to_eye, frame.ns[objects], frame.phong[objects])
+    return a, b

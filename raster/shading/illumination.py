@@ -1,0 +1,103 @@
+"""The basic illumination model, shared by every visibility method and shading mode.
+
+    I = k_a I_a + sum_i I_li sum_s (1 - blocked_is) f_is [ k_d (N . L_is) + k_s spec_is ]
+
+summed over the lights ``i`` and each light's samples ``s`` (one for point, directional
+and spot lights): ``f`` is the arriving intensity's scale (the attenuation ``f(d)`` and
+the light's own model, :class:`raster.lights.LightSamples`), ``blocked`` the fraction
+of the sample that a shadow method finds blocked (0 without shadows). ``spec`` is
+``(N . H)^ns`` (Blinn, ``H = (L + V) / |L + V|``) or ``(V . R)^ns`` (Phong,
+``R = 2 (N . L) N - L``); every light term is zero where ``N . L <= 0`` and the specular
+term zero where its cosine is negative. All vectors are unit length: ``N`` the shading
+normal, ``L`` towards the light, ``V`` towards the eye. RGB coefficients multiply per
+channel.
+
+For unit ``L`` and ``V``, ``|L + V| = sqrt(2 + 2 L . V)`` and ``V . R = 2 (N . L)(N . V) - L . V``,
+so a light's term needs only the three cosines N.L, N.V and L.V. Because ``k_d`` and
+``k_s`` are constant over a surface, each light's term is ``I_l (k_d a + k_s b)`` with
+two scalars per point, ``a = sum_s f (N . L)`` and ``b = sum_s f spec``
+(:func:`light_terms`): what Gouraud and flat shading evaluate at vertices and polygons
+and interpolate or repeat. Computed in the float type of the inputs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def light_terms(samples, normal, to_eye, ns, phong, unblocked=None) -> tuple[np.ndarray, np.ndarray]:
+    """One light's diffuse and specular scalars ``a``, ``b`` (n,) at n points.
+
+    Parameters
+    ----------
+    samples : the light's :class:`raster.lights.LightSamples` at the points.
+    normal, to_eye : (n, 3) unit shading normals and unit vectors towards the eye.
+    ns : (n,) specular exponents; phong : (n,) bool, Phong's V.R instead of Blinn's N.H.
+    unblocked : (S, n) the unblocked fraction of each sample, or None (all of it).
+    """
+    direction = samples.direction
+    n_dot_l = np.einsum("snj,nj->sn", direction, normal)
+    weight = np.where(n_dot_l > 0, samples.scale if unblocked is None else samples.scale * unblocked, 0)
+    n_dot_v = np.einsum("nj,nj->n", normal, to_eye)
+    l_dot_v = np.einsum("snj,nj->sn", direction, to_eye)
+    cos_spec = _specular_cosine(n_dot_l, n_dot_v, l_dot_v, phong)
+    with np.errstate(invalid="ignore"):
+        spec = np.where(cos_spec > 0, np.maximum(cos_spec, 0) ** ns, 0)
+    return np.einsum("sn,sn->n", weight, n_dot_l), np.einsum("sn,sn->n", weight, spec)
+
+
+def _specular_cosine(n_dot_l, n_dot_v, l_dot_v, phong):
+    """(S, n) Blinn's N.H or, where ``phong``, V.R, from the three cosines."""
+    blinn = None
+    if not np.all(phong):
+        length = np.sqrt(np.maximum(2 + 2 * l_dot_v, 0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            blinn = np.where(length > 0, (n_dot_l + n_dot_v) / length, 0)
+    if not np.any(phong):
+        return blinn
+    mirror = 2 * n_dot_l * n_dot_v - l_dot_v
+    return mirror if blinn is None else np.where(phong, mirror, blinn)
+
+
+@dataclass
+class Terms:
+    """The model's terms at n points: ``ambient`` (n, 3) = k_a I_a and ``direct`` (L, n, 3),
+    each light's term (shadows applied)."""
+
+    ambient: np.ndarray
+    direct: np.ndarray
+
+    @property
+    def radiance(self) -> np.ndarray:
+        """(n, 3) the ambient term plus every light's."""
+        return self.ambient + self.direct.sum(axis=0)
+
+
+def illuminate(points, normals, to_eye, object_ids, materials, lights, ambient, blocked=None) -> Terms:
+    """The illumination model at surface points.
+
+    Parameters
+    ----------
+    points, normals, to_eye : (n, 3) world positions, unit normals, unit vectors to the eye.
+    object_ids : (n,) index into the arrays of ``materials`` (``Scene.materials``).
+    lights : the scene's lights; ambient : (3,) I_a.
+    blocked : (n, number of lights) fraction of each light blocked, or None.
+    """
+    ka, kd, ks = materials["ka"][object_ids], materials["kd"][object_ids], materials["ks"][object_ids]
+    ns, phong = materials["ns"][object_ids], materials["phong"][object_ids]
+    direct = np.zeros((len(lights),) + np.shape(points))
+    for i, light in enumerate(lights):
+        unblocked = None if blocked is None else (1 - blocked[:, i])[None]
+        a, b = light_terms(light.samples(points), normals, to_eye, ns, phong, unblocked)
+        direct[i] = light_rgb(light.intensity, kd, ks, a, b)
+    return Terms(ambient=ka * ambient, direct=direct)
+
+
+def light_rgb(colour, kd, ks, a, b) -> np.ndarray:
+    """(n, 3) one light's radiance ``I_l (k_d a + k_s b)`` from its scalars (n,)."""
+    out = kd * a[:, None]
+    out += ks * b[:, None]
+    out *= colour.astype(out.dtype)
+    return out
