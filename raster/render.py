@@ -70,7 +70,7 @@ def render(scene: Scene, hsr: str = "zbuffer", shading: str = "phong", shadows: 
 
     geometry = prepare(scene)
     fragments = method.visible(scene, geometry, **method_options)
-    frame = Frame(scene, geometry, fragments, shadow_method(scene, geometry, **shadow_options))
+    frame = Frame(scene, geometry, fragments, shadow_method(scene, geometry, fragments, **shadow_options))
     out = _Output(scene, per_light)
     shade = mode(frame).shade
     if fragments.coverage is None:

@@ -25,11 +25,14 @@ BLOCK = 1 << 15
 class SurfacePoints:
     """Visible points of ``n`` fragments (float64 arrays).
 
+    x, y : (n,) image coordinates of the sample points (pixel centres for the opaque methods).
     triangle, source : (n,) int64 image-space and source triangle; object : (n,) int32.
     bary : (n, 3) barycentrics in the source triangle; camera_z, depth : (n,) camera z and
     distance from the eye; position, to_eye : (n, 3) world point, unit vector to the eye.
     """
 
+    x: np.ndarray
+    y: np.ndarray
     triangle: np.ndarray
     source: np.ndarray
     object: np.ndarray
@@ -60,7 +63,7 @@ def surface_points(geometry: Geometry, x, y, triangle) -> SurfacePoints:
     length = np.sqrt(np.einsum("ij,ij->i", ray, ray))
     world_ray = ray @ cam.rotation
     source = geometry.source[triangle]
-    return SurfacePoints(triangle=triangle, source=source, object=geometry.object[source], bary=bary, camera_z=z,
+    return SurfacePoints(x=x, y=y, triangle=triangle, source=source, object=geometry.object[source], bary=bary, camera_z=z,
                          depth=z * length, position=cam.eye + z[:, None] * world_ray,
                          to_eye=world_ray / -length[:, None])
 

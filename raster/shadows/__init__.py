@@ -2,11 +2,13 @@
 
 A shadow method is a class with a ``name``, a dictionary ``options`` of the keyword
 options of ``raster.render`` that belong to it ({name: what it does}), and a
-constructor ``method(scene, geometry, **options)`` that does the per-render work (maps
-from each light, volumes); the instance's ``blocked(light_index, samples, points,
-normal)`` gives the blocked fraction (S, n) of each of the light's samples
-(:class:`raster.lights.LightSamples`) at a block of surface points, and ``none`` is
-True when it never blocks anything (so that callers skip sampling). :data:`SHADOWS`
+constructor ``method(scene, geometry, fragments, **options)`` that does the per-render
+work (maps from each light, volumes) once visibility has handed on its fragments; the
+instance's ``blocked(light_index, samples, points, normal)`` gives the blocked fraction
+(S, n) float32 of each of the light's samples (:class:`raster.lights.LightSamples`) at
+a block of surface points (:class:`raster.surface.SurfacePoints`, with their image
+coordinates) whose shading normals are ``normal`` (n, 3), and ``none`` is True when it
+never blocks anything (so that callers skip sampling). :data:`SHADOWS`
 maps each ``shadows=`` name to its class; a new method is one module and one
 :func:`register` call.
 """
