@@ -30,10 +30,28 @@ def radix_sort(order, values) -> np.ndarray:
             return order
 
 
+def dot(a, b) -> np.ndarray:
+    """Dot products (...) of vectors (..., 3), component by component (fast when each
+    component is contiguous, as in :func:`planar` arrays)."""
+    out = a[..., 0] * b[..., 0]
+    out += a[..., 1] * b[..., 1]
+    out += a[..., 2] * b[..., 2]
+    return out
+
+
+def planar(shape, dtype) -> np.ndarray:
+    """An empty array of vectors (*shape, 3) whose components are stored apart."""
+    return np.moveaxis(np.empty((3,) + tuple(shape), dtype=dtype), 0, -1)
+
+
 def unit_and_length(v):
     """Vectors (..., 3) scaled to unit length (zero vectors stay zero), and their lengths (...)."""
-    length = np.sqrt(np.einsum("...j,...j->...", v, v))
-    return v / np.where(length == 0, 1, length)[..., None], length
+    length = np.sqrt(dot(v, v))
+    out = planar(v.shape[:-1], v.dtype)
+    inverse = 1 / np.where(length == 0, 1, length)
+    for k in range(3):
+        np.multiply(v[..., k], inverse, out=out[..., k])
+    return out, length
 
 
 def unit(v):

@@ -147,6 +147,39 @@ class Geometry:
         coeff = np.einsum("tkc,tkj->tjc", per_vertex, self.bary)
         return np.stack([ax, ay], axis=1), coeff
 
+    def planes(self, dtype) -> "Planes":
+        """The interpolation tables (:class:`Planes`) in float type ``dtype`` (made once per type)."""
+        key = np.dtype(dtype).name
+        cache = self.__dict__.setdefault("_planes", {})
+        if key not in cache:
+            anchor, coeff = self.interpolation
+            # The normal's numerator sum_j n_j N_j is linear too; turned towards the eye on
+            # two-sided faces seen from behind.
+            normals = self.triangles.normals[self.source]
+            flip = np.where(self.backfacing[self.source], -1.0, 1.0)[:, None, None]
+            normal = np.einsum("tjc,tjk->tkc", coeff, flip * normals)
+            cache[key] = Planes(anchor=anchor, inv_z=coeff.sum(axis=1).astype(dtype),
+                                bary=coeff.reshape(-1, 9).astype(dtype), normal=normal.reshape(-1, 9).astype(dtype))
+        return cache[key]
+
+
+@dataclass(frozen=True)
+class Planes:
+    """Linear functions of the image point per image-space triangle: a value is
+    ``c0 (x - ax) + c1 (y - ay) + c2`` with the triangle's anchor (ax, ay).
+
+    anchor (T, 2) float64; inv_z (T, 3): 1 / camera z; bary (T, 9): the numerators of the
+    three barycentrics in the source triangle (rows j of 3 coefficients; divided by
+    1 / z they are the perspective-correct barycentrics); normal (T, 9): the numerator of
+    the interpolated vertex normal (rows x, y, z), turned towards the eye on two-sided
+    faces seen from behind.
+    """
+
+    anchor: np.ndarray
+    inv_z: np.ndarray
+    bary: np.ndarray
+    normal: np.ndarray
+
 
 def prepare(scene: Scene, camera: Camera | None = None, cull_backfaces: bool = True) -> Geometry:
     """Run the object-space stage for ``scene`` seen by ``camera`` (default the scene's)."""

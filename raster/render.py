@@ -112,68 +112,84 @@ def _composite(frame, fragments, shade, out):
     for rows, pts in blocks(geometry, fragments):
         shaded = shade(pts)
         rgb, per_light = _colour(frame, pts, shaded, out.per_light is not None)
-        values[rows, :3] = rgb
+        values[rows, :3] = rgb.T
         if per_light is not None:
-            values[rows, 3:] = per_light.reshape(len(pts), -1)
+            values[rows, 3:] = per_light.reshape(-1, len(pts)).T
     surface = geometry.object[geometry.source[fragments.triangle]]
     opacity = 1.0 - scene.materials["kt"][surface]
     weight, left = composite.coverage_weights(fragments, opacity, surface)
     background = np.concatenate([scene.background, np.zeros(values.shape[1] - 3)])
     blended = composite.blend(fragments, weight, left, values, background)
-    out.rgb[:] = blended[:, :3]
+    out.rgb[:] = blended[:, :3].T
     if out.per_light is not None:
-        out.per_light[:] = blended[:, 3:].reshape(-1, n_lights, 3)
+        out.per_light[:] = np.moveaxis(blended[:, 3:].reshape(-1, n_lights, 3), 0, -1)
     centre = fragments.centres
     for rows, pts in blocks(geometry, centre):
         out.write(centre.pixel[rows], pts, shade(pts), frame, colour=False)
 
 
 def _colour(frame, pts, shaded, per_light: bool):
-    """Radiance (n, 3) of shaded points and, if asked, each light's part (n, L, 3)."""
-    kd, ks = frame.kd[pts.object], frame.ks[pts.object]
-    rgb = shaded.ambient.copy()
-    parts = np.empty((len(pts), len(frame.lights), 3), dtype=np.float32) if per_light else None
+    """Radiance (3, n) of shaded points and, if asked, each light's part (L, 3, n)."""
+    kd, ks = np.take(frame.kd_planar, pts.object, axis=1), np.take(frame.ks_planar, pts.object, axis=1)
+    rgb = np.ascontiguousarray(shaded.ambient.T)
+    parts = np.empty((len(frame.lights), 3, len(pts)), dtype=np.float32) if per_light else None
     for i, light in enumerate(frame.lights):
-        term = light_rgb(light.intensity, kd, ks, shaded.a[i], shaded.b[i])
-        rgb += term
-        if per_light:
-            parts[:, i] = term
+        a, b = shaded.a[i], shaded.b[i]
+        for k in range(3):
+            term = kd[k] * a
+            term += ks[k] * b
+            term *= np.float32(light.intensity[k])
+            rgb[k] += term
+            if per_light:
+                parts[i, k] = term
     return rgb, parts
 
 
 class _Output:
-    """The image's buffers, flat over pixels, filled block by block."""
+    """The image's buffers, flat over pixels and with each colour or vector component
+    stored apart, filled block by block."""
 
     def __init__(self, scene, per_light):
         w, h = scene.camera.size
         n, n_lights = w * h, len(scene.lights)
-        self.rgb = np.empty((n, 3), dtype=np.float32)
-        self.rgb[:] = scene.background
+        self.size = (w, h)
+        self.rgb = np.empty((3, n), dtype=np.float32)
+        self.rgb[:] = scene.background[:, None]
         self.depth = np.full(n, np.inf, dtype=np.float32)
         self.object_id = np.full(n, -1, dtype=np.int32)
         self.face = np.full(n, -1, dtype=np.int32)
-        self.normal = np.zeros((n, 3), dtype=np.float32)
-        self.shadow = np.zeros((n, n_lights), dtype=np.float32)
-        self.per_light = np.zeros((n, n_lights, 3), dtype=np.float32) if per_light else None
+        self.normal = np.zeros((3, n), dtype=np.float32)
+        self.shadow = np.zeros((n_lights, n), dtype=np.float32)
+        self.per_light = np.zeros((n_lights, 3, n), dtype=np.float32) if per_light else None
 
     def write(self, pixel, pts, shaded, frame, colour: bool):
         """Store a block's AOVs at ``pixel`` and, with ``colour``, its radiance."""
         if colour:
             rgb, parts = _colour(frame, pts, shaded, self.per_light is not None)
-            self.rgb[pixel] = rgb
+            _scatter(self.rgb, pixel, rgb)
             if parts is not None:
-                self.per_light[pixel] = parts
+                for i in range(len(parts)):
+                    _scatter(self.per_light[i], pixel, parts[i])
         self.depth[pixel] = pts.depth
         self.object_id[pixel] = pts.object
-        self.face[pixel] = frame.geometry.face[pts.source]
-        self.normal[pixel] = shaded.normal
-        self.shadow[pixel] = shaded.blocked.T
+        self.face[pixel] = np.take(frame.geometry.face, pts.source)
+        _scatter(self.normal, pixel, shaded.normal.T)
+        _scatter(self.shadow, pixel, shaded.blocked)
 
     def image(self, scene, fragments, geometry, stats) -> Image:
-        w, h = scene.camera.size
+        w, h = self.size
         n_lights = len(scene.lights)
-        return Image(rgb=self.rgb.reshape(h, w, 3), depth=self.depth.reshape(h, w),
+
+        return Image(rgb=np.moveaxis(self.rgb.reshape(3, h, w), 0, -1), depth=self.depth.reshape(h, w),
                      object_id=self.object_id.reshape(h, w), face=self.face.reshape(h, w),
-                     normal=self.normal.reshape(h, w, 3), shadow=self.shadow.reshape(h, w, n_lights),
-                     per_light=None if self.per_light is None else self.per_light.reshape(h, w, n_lights, 3),
+                     normal=np.moveaxis(self.normal.reshape(3, h, w), 0, -1),
+                     shadow=np.moveaxis(self.shadow.reshape(n_lights, h, w), 0, -1),
+                     per_light=None if self.per_light is None else
+                     np.moveaxis(self.per_light.reshape(n_lights, 3, h, w), (0, 1), (-2, -1)),
                      scene=scene, fragments=fragments, geometry=geometry, stats=stats)
+
+
+def _scatter(planes, pixel, values):
+    """``planes[k][pixel] = values[k]`` for each plane k (one fancy assignment each: fast)."""
+    for k in range(len(planes)):
+        planes[k][pixel] = values[k]

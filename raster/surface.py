@@ -1,21 +1,28 @@
 """Surface points: from fragments to the visible points that shading lights.
 
 For a block of fragments (a triangle and an image point each) this gives the source
-triangle and object, the perspective-correct barycentrics in the source triangle (from
-three linear functions per image-space triangle, ``Geometry.interpolation``), the
-camera depth z, the distance from the eye along the pixel ray, the world position
-(the eye plus z times the pixel's ray) and the unit vector towards the eye, all in
-float64. Shading works on blocks of about ``BLOCK`` fragments so that its temporaries
-stay in the processor's cache.
+triangle and object, the camera depth z, the distance from the eye along the pixel ray,
+the world position (the eye plus z times the pixel's ray) and the unit vector towards
+the eye; on demand, the perspective-correct barycentrics in the source triangle and the
+interpolated vertex normal. Everything comes from linear functions of the image point
+per image-space triangle (:class:`raster.geometry.Planes`), evaluated relative to the
+triangle's anchor, in the float type asked for: float32 for shading, float64 for the
+per-pixel record. Shading works on blocks of about ``BLOCK`` fragments so that its
+temporaries stay in the processor's cache.
+
+Vectors are (n, 3) arrays whose components are stored apart (``v[:, 0]`` is contiguous),
+which is what NumPy's element-wise arithmetic runs fastest on.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
-from .geometry import Geometry
+from .arrays import unit
+from .geometry import Geometry, Planes
 
 #: Fragments per block of the stages after visibility.
 BLOCK = 1 << 15
@@ -23,12 +30,16 @@ BLOCK = 1 << 15
 
 @dataclass
 class SurfacePoints:
-    """Visible points of ``n`` fragments (float64 arrays).
+    """Visible points of ``n`` fragments.
 
-    x, y : (n,) image coordinates of the sample points (pixel centres for the opaque methods).
+    x, y : (n,) float64 image coordinates of the sample points (pixel centres for the
+        opaque methods).
     triangle, source : (n,) int64 image-space and source triangle; object : (n,) int32.
-    bary : (n, 3) barycentrics in the source triangle; camera_z, depth : (n,) camera z and
-    distance from the eye; position, to_eye : (n, 3) world point, unit vector to the eye.
+    camera_z, depth : (n,) camera z and distance from the eye; position, to_eye : (n, 3)
+    world point and unit vector to the eye, in the float type of the block.
+    bary : (n, 3) barycentrics in the source triangle; normal : (n, 3) the interpolated,
+    renormalised vertex normal, turned towards the eye on two-sided faces seen from
+    behind (both made on first use).
     """
 
     x: np.ndarray
@@ -36,41 +47,68 @@ class SurfacePoints:
     triangle: np.ndarray
     source: np.ndarray
     object: np.ndarray
-    bary: np.ndarray
     camera_z: np.ndarray
     depth: np.ndarray
     position: np.ndarray
     to_eye: np.ndarray
+    planes: Planes = field(repr=False)
+    offset: tuple = field(repr=False)
 
     def __len__(self):
         return len(self.triangle)
 
+    @cached_property
+    def bary(self) -> np.ndarray:
+        n = _evaluate(self.planes.bary, self.triangle, self.offset)
+        n *= self.camera_z
+        return n.T
 
-def surface_points(geometry: Geometry, x, y, triangle) -> SurfacePoints:
+    @cached_property
+    def normal(self) -> np.ndarray:
+        return unit(_evaluate(self.planes.normal, self.triangle, self.offset).T)
+
+
+def _evaluate(table, triangle, offset) -> np.ndarray:
+    """(k, n) values of the k linear functions in ``table`` (T, 3 k) of each fragment's triangle."""
+    dx, dy = offset
+    c = np.take(table, triangle, axis=0).T.reshape(-1, 3, len(triangle))    # (k, 3, n)
+    out = c[:, 0] * dx
+    out += c[:, 1] * dy
+    out += c[:, 2]
+    return out
+
+
+def surface_points(geometry: Geometry, x, y, triangle, dtype=np.float32) -> SurfacePoints:
     """The visible points of image-space triangles ``triangle`` (n,) at image points ``x``, ``y`` (n,)."""
-    anchor, coeff = geometry.interpolation
-    c = coeff[triangle]
-    a = anchor[triangle]
-    dx, dy = x - a[:, 0], y - a[:, 1]
-    n = c[:, :, 0] * dx[:, None]
-    n += c[:, :, 1] * dy[:, None]
-    n += c[:, :, 2]
-    inv_z = n.sum(axis=1)
-    z = 1.0 / inv_z
-    bary = n * z[:, None]
+    planes = geometry.planes(dtype)
+    anchor = np.take(planes.anchor, triangle, axis=0)
+    offset = ((x - anchor[:, 0]).astype(dtype), (y - anchor[:, 1]).astype(dtype))
+    z = 1 / _evaluate(planes.inv_z, triangle, offset)[0]
     cam = geometry.view
-    ray = cam.pixel_directions(x, y)                                   # camera space, z = 1
-    length = np.sqrt(np.einsum("ij,ij->i", ray, ray))
-    world_ray = ray @ cam.rotation
-    source = geometry.source[triangle]
-    return SurfacePoints(x=x, y=y, triangle=triangle, source=source, object=geometry.object[source], bary=bary, camera_z=z,
-                         depth=z * length, position=cam.eye + z[:, None] * world_ray,
-                         to_eye=world_ray / -length[:, None])
+    # The pixel's ray in camera space is ((x - W/2) / f, (y - H/2) / f, 1).
+    ray_x = ((x - 0.5 * cam.width) / cam.focal).astype(dtype)
+    ray_y = ((y - 0.5 * cam.height) / cam.focal).astype(dtype)
+    length = np.sqrt(ray_x * ray_x + ray_y * ray_y + 1)
+    rotation = cam.rotation.astype(dtype)
+    eye = cam.eye.astype(dtype)
+    position = np.empty((3, len(triangle)), dtype=dtype)
+    to_eye = np.empty_like(position)
+    for k in range(3):
+        world = rotation[0, k] * ray_x
+        world += rotation[1, k] * ray_y
+        world += rotation[2, k]
+        np.multiply(world, z, out=position[k])
+        position[k] += eye[k]
+        np.divide(world, -length, out=to_eye[k])
+    source = np.take(geometry.source, triangle)
+    return SurfacePoints(x=x, y=y, triangle=triangle, source=source, object=np.take(geometry.object, source),
+                         camera_z=z, depth=z * length, position=position.T, to_eye=to_eye.T, planes=planes,
+                         offset=offset)
 
 
-def blocks(geometry: Geometry, fragments, size: int = BLOCK):
+def blocks(geometry: Geometry, fragments, size: int = BLOCK, dtype=np.float32):
     """(rows, SurfacePoints) for consecutive blocks of ``size`` fragments."""
     for start in range(0, len(fragments), size):
         rows = slice(start, min(start + size, len(fragments)))
         x, y = fragments.sample_points(rows)
-        yield rows, surface_points(geometry, x, y, fragments.triangle[rows])
+        yield rows, surface_points(geometry, x, y, fragments.triangle[rows], dtype)

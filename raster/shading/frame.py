@@ -23,6 +23,9 @@ class Frame:
         m = scene.materials
         self.ka_ia = (m["ka"] * scene.ambient).astype(np.float32)
         self.kd, self.ks = m["kd"].astype(np.float32), m["ks"].astype(np.float32)
+        # the same, each colour component stored apart: (3, objects)
+        self.ka_ia_planar, self.kd_planar, self.ks_planar = (np.ascontiguousarray(t.T) for t in
+                                                              (self.ka_ia, self.kd, self.ks))
         self.ns, self.phong = m["ns"].astype(np.float32), m["phong"]
         self.eye = scene.camera.eye
 

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..arrays import dot
+
 
 def light_terms(samples, normal, to_eye, ns, phong, unblocked=None) -> tuple[np.ndarray, np.ndarray]:
     """One light's diffuse and specular scalars ``a``, ``b`` (n,) at n points.
@@ -38,14 +40,13 @@ def light_terms(samples, normal, to_eye, ns, phong, unblocked=None) -> tuple[np.
     unblocked : (S, n) the unblocked fraction of each sample, or None (all of it).
     """
     direction = samples.direction
-    n_dot_l = np.einsum("snj,nj->sn", direction, normal)
-    weight = np.where(n_dot_l > 0, samples.scale if unblocked is None else samples.scale * unblocked, 0)
-    n_dot_v = np.einsum("nj,nj->n", normal, to_eye)
-    l_dot_v = np.einsum("snj,nj->sn", direction, to_eye)
-    cos_spec = _specular_cosine(n_dot_l, n_dot_v, l_dot_v, phong)
-    with np.errstate(invalid="ignore"):
-        spec = np.where(cos_spec > 0, np.maximum(cos_spec, 0) ** ns, 0)
-    return np.einsum("sn,sn->n", weight, n_dot_l), np.einsum("sn,sn->n", weight, spec)
+    n_dot_l = dot(direction, normal)
+    weight = samples.scale if unblocked is None else samples.scale * unblocked
+    weight = np.where(n_dot_l > 0, weight, 0)
+    cos_spec = _specular_cosine(n_dot_l, dot(normal, to_eye), dot(direction, to_eye), phong)
+    spec = np.where(cos_spec > 0, power(np.maximum(cos_spec, 0), ns), 0)
+    a, b = weight * n_dot_l, weight * spec
+    return (a[0], b[0]) if len(a) == 1 else (a.sum(axis=0), b.sum(axis=0))
 
 
 def _specular_cosine(n_dot_l, n_dot_v, l_dot_v, phong):
@@ -59,6 +60,24 @@ def _specular_cosine(n_dot_l, n_dot_v, l_dot_v, phong):
         return blinn
     mirror = 2 * n_dot_l * n_dot_v - l_dot_v
     return mirror if blinn is None else np.where(phong, mirror, blinn)
+
+
+def power(base, exponent) -> np.ndarray:
+    """``base ** exponent`` for bases >= 0 (0 ** 0 = 1): by repeated squaring when every
+    exponent is the same integer (much faster than NumPy's float power), else by exp and log."""
+    first = exponent.flat[0] if np.size(exponent) else 0
+    if np.all(exponent == first) and float(first).is_integer() and 0 <= first < 1 << 16:
+        result = np.ones_like(base)
+        square, k = base.copy(), int(first)
+        while k:
+            if k & 1:
+                result *= square
+            k >>= 1
+            if k:
+                square *= square
+        return result
+    with np.errstate(divide="ignore"):
+        return np.where(base > 0, np.exp(exponent * np.log(base)), np.where(exponent == 0, 1, 0)).astype(base.dtype)
 
 
 @dataclass

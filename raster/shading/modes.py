@@ -23,7 +23,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..arrays import unit
 from .frame import Frame, corner_terms
 from .illumination import light_terms
 
@@ -48,7 +47,8 @@ class _Mode:
         self.frame = frame
 
     def _shaded(self, pts, normal, a, b, blocked) -> Shaded:
-        return Shaded(normal=normal, ambient=self.frame.ka_ia[pts.object], a=a, b=b, blocked=blocked)
+        return Shaded(normal=normal, ambient=np.take(self.frame.ka_ia_planar, pts.object, axis=1).T, a=a, b=b,
+                      blocked=blocked)
 
     def _apply_pixel_shadows(self, pts, normal, a, b):
         """Scale each light's ``a``, ``b`` by the points' own unblocked share; returns the blocked share."""
@@ -56,23 +56,13 @@ class _Mode:
         blocked = np.zeros_like(a)
         if frame.shadows.none:
             return blocked
-        points32 = pts.position.astype(np.float32)
         for i in range(len(frame.lights)):
-            fraction = frame.pixel_shadows(i, points32, pts, normal)
+            fraction = frame.pixel_shadows(i, pts.position, pts, normal)
             if fraction is not None:
                 blocked[i] = fraction.mean(axis=0)
                 a[i] *= 1 - blocked[i]
                 b[i] *= 1 - blocked[i]
         return blocked
-
-
-def interpolated_normals(frame: Frame, pts) -> np.ndarray:
-    """Vertex normals interpolated and renormalised (n, 3) float32, flipped where a two-sided
-    face is seen from behind."""
-    geometry = frame.geometry
-    normal = unit(np.einsum("nk,nkj->nj", pts.bary.astype(np.float32), geometry.triangles.normals32[pts.source]))
-    normal[geometry.backfacing[pts.source]] *= -1
-    return normal
 
 
 class Phong(_Mode):
@@ -82,9 +72,8 @@ class Phong(_Mode):
 
     def shade(self, pts) -> Shaded:
         frame = self.frame
-        normal = interpolated_normals(frame, pts)
-        points32, to_eye = pts.position.astype(np.float32), pts.to_eye.astype(np.float32)
-        ns, phong = frame.ns[pts.object], frame.phong[pts.object]
+        normal, points32, to_eye = pts.normal, pts.position, pts.to_eye
+        ns, phong = np.take(frame.ns, pts.object), np.take(frame.phong, pts.object)
         n_lights = len(frame.lights)
         a = np.zeros((n_lights, len(pts)), dtype=np.float32)
         b, blocked = np.zeros_like(a), np.zeros_like(a)
@@ -116,12 +105,23 @@ class Gouraud(_Mode):
         self.a, self.b = a.reshape(len(a), -1, 3), b.reshape(len(b), -1, 3)     # (L, used, 3 corners)
 
     def shade(self, pts) -> Shaded:
-        normal = interpolated_normals(self.frame, pts)
-        bary, slot = pts.bary.astype(np.float32), self.slot[pts.source]
-        a = np.einsum("nk,lnk->ln", bary, self.a[:, slot])
-        b = np.einsum("nk,lnk->ln", bary, self.b[:, slot])
+        normal = pts.normal
+        bary, slot = pts.bary, np.take(self.slot, pts.source)
+        a, b = _interpolate(self.a, bary, slot), _interpolate(self.b, bary, slot)
         blocked = self._apply_pixel_shadows(pts, normal, a, b)
         return self._shaded(pts, normal, a, b, blocked)
+
+
+def _interpolate(corner_values, bary, slot) -> np.ndarray:
+    """(L, n) values at the points from each light's values at the three corners (L, U, 3)
+    of the points' triangles (``slot`` in U)."""
+    out = np.empty((len(corner_values), len(slot)), dtype=corner_values.dtype)
+    for i, values in enumerate(corner_values):
+        v = np.take(values, slot, axis=0)
+        out[i] = v[:, 0] * bary[:, 0]
+        out[i] += v[:, 1] * bary[:, 1]
+        out[i] += v[:, 2] * bary[:, 2]
+    return out
 
 
 class Flat(_Mode):
@@ -144,8 +144,8 @@ class Flat(_Mode):
         self.a, self.b = corner_terms(frame, centroid, normal, tri.polygon_object[used])
 
     def shade(self, pts) -> Shaded:
-        slot = self.slot[self.frame.geometry.polygon[pts.source]]
-        normal = self.normal[slot]
-        a, b = self.a[:, slot], self.b[:, slot]
+        slot = np.take(self.slot, np.take(self.frame.geometry.polygon, pts.source))
+        normal = np.take(self.normal, slot, axis=0)
+        a, b = np.take(self.a, slot, axis=1), np.take(self.b, slot, axis=1)
         blocked = self._apply_pixel_shadows(pts, normal, a, b)
         return self._shaded(pts, normal, a, b, blocked)
