@@ -5,6 +5,10 @@ The one documented exception is coplanar.toml, built to break methods: there two
 have the same depth at a pixel centre up to rounding, and which one wins is decided by the
 last bits of each method's arithmetic. Any pixel where a method differs must be such a tie
 (depths equal to 1e-9 relative); on every other scene there must be none.
+
+The methods are those of the registry (``raster.hsr.METHODS``), so a new method is checked
+here as soon as it is registered. A method that refuses a scene must say, through its
+descriptor, that it is not exact for it.
 """
 
 import warnings
@@ -16,7 +20,7 @@ import raster
 
 from conftest import SCENES
 
-METHODS = ["scanline", "warnock", "abuffer"]
+METHODS = [name for name in raster.hsr.METHODS if name != "zbuffer"]
 TIE_SCENES = {"coplanar.toml"}
 
 
@@ -42,7 +46,12 @@ def _render(path, hsr):
 @pytest.mark.parametrize("path", SCENES, ids=[p.name for p in SCENES])
 def test_every_method_sees_what_the_zbuffer_sees(path, method, zbuffer_images):
     ref = zbuffer_images(path)
-    img = _render(path, method)
+    try:
+        img = _render(path, method)
+    except raster.SceneError as refusal:
+        reason = raster.hsr.METHODS[method].not_exact(raster.load_scene(path))
+        assert reason is not None and reason.split(";")[0] in str(refusal)
+        pytest.skip(f"{method} refuses {path.name}: {refusal}")
     differ = img.object_id != ref.object_id
     if path.name in TIE_SCENES:
         d_ref, d_img = ref.record.depth[differ], img.record.depth[differ]
@@ -53,3 +62,5 @@ def test_every_method_sees_what_the_zbuffer_sees(path, method, zbuffer_images):
     same = ~differ & (ref.object_id >= 0)
     assert np.array_equal(img.depth[same], ref.depth[same])
     assert np.isfinite(img.rgb).all()
+    if not raster.hsr.METHODS[method].transparency:      # the same fragments: the same arithmetic
+        assert np.array_equal(img.rgb[same], ref.rgb[same])
