@@ -123,4 +123,4 @@ def test_a_shading_mode_registered_from_a_test_is_rendered():
         seen = img.object_id >= 0
         assert np.allclose(img.rgb[seen], [0.12, 0.1, 0.08], rtol=1e-6)
     finally:
-        raster.shading.SHADING.pop("test-unlit")
+        raster.shading.SHADING.unregister("test-unlit")

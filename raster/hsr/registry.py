@@ -12,6 +12,7 @@ from typing import Callable
 
 from ..errors import SceneError
 from ..fragments import Fragments
+from ..registry import Registry
 
 
 def exact_unless_transparent(scene) -> str | None:
@@ -59,24 +60,10 @@ def opaque(visible_triangles) -> Callable[..., Fragments]:
     return visible
 
 
-METHODS: dict[str, Method] = {}
-
-
-def register(method: Method) -> Method:
-    """Make ``method`` available as ``hsr=method.name``; returns it."""
+def _check(method):
     if not isinstance(method, Method):
         raise SceneError(f"hsr.register: expected a raster.hsr.Method, got {type(method).__name__}")
-    METHODS[method.name] = method
-    return method
 
 
-def unregister(name: str) -> None:
-    """Forget the method ``name`` (tests that register their own)."""
-    METHODS.pop(name, None)
-
-
-def get(name) -> Method:
-    """The method named ``name``; a SceneError lists the known ones."""
-    if name not in METHODS:
-        raise SceneError(f"render hsr: expected one of {', '.join(METHODS)} or 'auto', got {name!r}")
-    return METHODS[name]
+METHODS = Registry("render hsr", check=_check, also=("auto",))
+register, unregister, get = METHODS.register, METHODS.unregister, METHODS.lookup

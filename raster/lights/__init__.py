@@ -8,26 +8,20 @@ the validation package read it, so a new light type is one module and one
 from __future__ import annotations
 
 from ..errors import SceneError
+from ..registry import Registry
 from .attenuation import Attenuation
 from .base import Light, LightSamples
 from .directional import DirectionalLight
 from .point import PointLight
 
-LIGHT_TYPES: dict[str, type[Light]] = {}
 
-
-def register(cls: type[Light]) -> type[Light]:
-    """Make a light type known to the loader and the renderer (by its ``kind``); returns it."""
+def _check(cls):
     if not (isinstance(cls, type) and issubclass(cls, Light)):
         raise SceneError(f"lights.register: expected a subclass of raster.lights.Light, got {cls!r}")
-    LIGHT_TYPES[cls.kind] = cls
-    return cls
 
 
-def unregister(kind: str) -> None:
-    """Forget the light type ``kind`` (tests that register their own)."""
-    LIGHT_TYPES.pop(kind, None)
-
+LIGHT_TYPES = Registry("light type", key=lambda cls: cls.kind, check=_check)
+register, unregister = LIGHT_TYPES.register, LIGHT_TYPES.unregister
 
 for _cls in (PointLight, DirectionalLight):
     register(_cls)

@@ -7,26 +7,13 @@ with ``name`` and ``shade(points)`` registered with :func:`register`.
 
 from __future__ import annotations
 
-from ..errors import SceneError
+from ..registry import Registry
 from .frame import Frame
 from .illumination import Terms, illuminate, light_rgb, light_terms
 from .modes import Flat, Gouraud, Phong, Shaded
 
-SHADING: dict[str, type] = {}
-
-
-def register(mode: type) -> type:
-    """Make a shading mode available as ``shading=mode.name``; returns it."""
-    SHADING[mode.name] = mode
-    return mode
-
-
-def get(name) -> type:
-    """The shading mode named ``name``; a SceneError lists the known ones."""
-    if name not in SHADING:
-        raise SceneError(f"render shading: expected one of {', '.join(SHADING)} or 'auto', got {name!r}")
-    return SHADING[name]
-
+SHADING = Registry("render shading", also=("auto",))
+register, get = SHADING.register, SHADING.lookup
 
 for _mode in (Flat, Gouraud, Phong):
     register(_mode)

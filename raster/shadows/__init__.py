@@ -15,24 +15,11 @@ maps each ``shadows=`` name to its class; a new method is one module and one
 
 from __future__ import annotations
 
-from ..errors import SceneError
+from ..registry import Registry
 from .none import NoShadows
 
-SHADOWS: dict[str, type] = {}
-
-
-def register(method: type) -> type:
-    """Make a shadow method available as ``shadows=method.name``; returns it."""
-    SHADOWS[method.name] = method
-    return method
-
-
-def get(name) -> type:
-    """The shadow method named ``name``; a SceneError lists the known ones."""
-    if name not in SHADOWS:
-        raise SceneError(f"render shadows: expected one of {', '.join(SHADOWS)}, got {name!r}")
-    return SHADOWS[name]
-
+SHADOWS = Registry("render shadows")
+register, get = SHADOWS.register, SHADOWS.lookup
 
 register(NoShadows)
 
