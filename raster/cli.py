@@ -1,4 +1,7 @@
-"""The ``raster`` command line: ``raster render`` and ``raster bench``."""
+"""The ``raster`` command line: ``raster render`` and ``raster bench``.
+
+:func:`parse_size` is shared with the ``validation`` command line.
+"""
 
 from __future__ import annotations
 
