@@ -319,45 +319,47 @@ def cylinder(center=(0.0, 0.0, 0.0), radius=1.0, height=1.0, axis=(0.0, 1.0, 0.0
     return mesh if smooth else mesh.faceted()
 
 
-def load(path) -> Mesh:
-    """A mesh from a PLY or OBJ file (read by meshio); polygons with more than three
-    vertices are fanned into triangles, vertex normals in the file are used as given."""
-    import meshio
+#: Mesh file formats read (through trimesh).
+MESH_FORMATS = (".ply", ".obj", ".stl", ".off", ".glb", ".gltf")
 
+
+def load(path) -> Mesh:
+    """A mesh from a PLY, OBJ, STL, OFF or glTF file (read by trimesh; a file of several
+    parts is joined into one mesh). Vertex normals in the file are used as given; faces
+    with more than three vertices are triangulated, and adjacent coplanar triangles form
+    one polygon for flat shading."""
     path = Path(path)
-    readers = {".ply": meshio.ply.read, ".obj": meshio.obj.read}
-    if path.suffix.lower() not in readers:
-        raise SceneError(f"{path}: expected a .ply or .obj mesh file")
+    if path.suffix.lower() not in MESH_FORMATS:
+        raise SceneError(f"{path}: expected a mesh file ({', '.join(MESH_FORMATS)})")
     if not path.is_file():
         raise SceneError(f"{path}: mesh file not found")
+    import trimesh
+
     try:
-        # The format's own reader raises on bad data (meshio.read would exit the process).
-        data = readers[path.suffix.lower()](path)
-    except Exception as exc:  # meshio raises many kinds; report them as one
+        data = trimesh.load(path, process=False)
+        if isinstance(data, trimesh.Scene):
+            data = data.to_geometry()
+    except Exception as exc:  # trimesh's readers raise many kinds; report them as one
         raise SceneError(f"{path}: cannot read mesh: {exc}") from None
-    faces, polygons = [], []
-    count = 0
-    for block in data.cells:
-        cells = np.asarray(block.data)
-        if cells.ndim != 2 or cells.shape[1] < 3:
-            continue
-        for j in range(1, cells.shape[1] - 1):               # fan: (0, j, j+1)
-            faces.append(cells[:, [0, j, j + 1]])
-            polygons.append(count + np.arange(len(cells)))
-        count += len(cells)
-    if not faces:
-        raise SceneError(f"{path}: mesh has no polygonal faces")
-    normals = None
-    pd = data.point_data
-    if "obj:vn" in pd and len(pd["obj:vn"]) == len(data.points):
-        normals = pd["obj:vn"]
-    elif all(k in pd for k in ("nx", "ny", "nz")):
-        normals = np.stack([pd["nx"], pd["ny"], pd["nz"]], axis=1)
-    points = np.asarray(data.points, dtype=np.float64)[:, :3]
-    faces = np.concatenate(faces)
-    polygons = np.concatenate(polygons)
-    order = np.argsort(polygons, kind="stable")
+    if not isinstance(data, trimesh.Trimesh) or len(data.faces) == 0:
+        raise SceneError(f"{path}: mesh has no triangles")
     try:
-        return Mesh(points, faces[order], normals, polygons=polygons[order])
+        return from_trimesh(data)
     except SceneError as exc:
         raise SceneError(f"{path}: {exc}") from None
+
+
+def from_trimesh(data) -> Mesh:
+    """A :class:`Mesh` from a ``trimesh.Trimesh``: its vertices and faces, its vertex normals if
+    it holds given ones (not ones trimesh would compute), polygons from its coplanar facets."""
+    vertices = np.asarray(data.vertices, dtype=np.float64)
+    faces = np.asarray(data.faces, dtype=np.int64)
+    normals = np.asarray(data.vertex_normals, dtype=np.float64) if "vertex_normals" in data._cache else None
+    polygons = np.arange(len(faces))
+    welded = data.copy()
+    welded.merge_vertices(merge_tex=True, merge_norm=True)
+    for facet in welded.facets:
+        polygons[facet] = facet.min()
+    _, polygons = np.unique(polygons, return_inverse=True)
+    order = np.argsort(polygons, kind="stable")
+    return Mesh(vertices, faces[order], normals, polygons=polygons[order])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from functools import cached_property
 
 import numpy as np
@@ -10,7 +11,7 @@ from . import validate
 from .camera import Camera
 from .errors import SceneError
 from .lights import Light
-from .mesh import Mesh
+from .mesh import Mesh, from_trimesh
 
 SPECULAR_MODELS = ("blinn", "phong")
 
@@ -55,15 +56,20 @@ class Material:
 
 
 class Object:
-    """A named mesh with a material. Closed meshes are one-sided, open ones two-sided.
+    """A named mesh (a :class:`raster.Mesh`, or a ``trimesh.Trimesh``, converted) with a material.
+    Closed meshes are one-sided, open ones two-sided.
 
     Immutable, like the scene that holds it (:meth:`with_material` makes a changed copy)."""
 
     def __init__(self, name, mesh, material=None):
         if not isinstance(name, str) or not name:
             raise SceneError(f"object name: expected a non-empty string, got {name!r}")
+        trimesh = sys.modules.get("trimesh")
+        if trimesh is not None and isinstance(mesh, trimesh.Trimesh):
+            mesh = from_trimesh(mesh)
         if not isinstance(mesh, Mesh):
-            raise SceneError(f"object {name!r} mesh: expected a raster.Mesh, got {type(mesh).__name__}")
+            raise SceneError(f"object {name!r} mesh: expected a raster.Mesh or a trimesh.Trimesh, got "
+                             f"{type(mesh).__name__}")
         if material is None:
             material = Material()
         if not isinstance(material, Material):

@@ -102,3 +102,27 @@ def test_open_and_closed_topology():
     assert not opened.closed
     inverted = raster.Mesh(cube.vertices, np.concatenate([cube.faces[:-1], cube.faces[-1:, ::-1]]))
     assert not inverted.closed
+
+
+def test_a_trimesh_object_and_an_stl_file_render_as_the_same_raster_mesh(tmp_path):
+    import trimesh
+
+    ref_mesh = box((0.1, 0.2, 0.0), (1.0, 0.8, 1.2))
+    as_trimesh = trimesh.Trimesh(ref_mesh.vertices, ref_mesh.faces, process=False)
+    stl = tmp_path / "box.stl"
+    as_trimesh.export(stl)
+    from_stl = load(stl)
+    assert from_stl.closed and len(np.unique(from_stl.polygons)) == 6           # coplanar facets: the six faces
+    cam = raster.Camera((2, 1.5, 3), (0, 0, 0), (0, 1, 0), 40, (40, 30))
+    light = [raster.PointLight((1, 3, 2), (5, 5, 5))]
+    images = [raster.render(raster.Scene(cam, [raster.Object("b", m)], light), shading=shading)
+              for m in (ref_mesh, as_trimesh, from_stl) for shading in ("flat", "phong")]
+    for got in images[2:]:
+        ref = images[0] if got.stats["shading"] == "flat" else images[1]
+        assert np.array_equal(got.object_id, ref.object_id)
+        assert np.allclose(got.rgb, ref.rgb, rtol=1e-6, atol=1e-7)       # STL stores float32 vertices
+
+
+def test_other_objects_are_refused_as_meshes():
+    with pytest.raises(raster.SceneError, match="raster.Mesh or a trimesh.Trimesh, got list"):
+        raster.Object("x", [[0, 0, 0]])
