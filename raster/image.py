@@ -42,6 +42,14 @@ class Image:
         """(width, height) in pixels."""
         return self.rgb.shape[1], self.rgb.shape[0]
 
+    def _repr_png_(self) -> bytes:
+        """The sRGB preview as PNG bytes (notebooks show an Image by it)."""
+        import imageio.v3 as iio
+
+        from .output.preview import to_srgb8
+
+        return iio.imwrite("<bytes>", to_srgb8(self.rgb), extension=".png")
+
     @cached_property
     def record(self):
         """The float64 :class:`raster.record.SurfaceRecord` at the pixel centres (made on first use)."""

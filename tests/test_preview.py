@@ -25,3 +25,15 @@ def test_rendering_and_writing_a_preview_imports_neither_colour_science_nor_matp
             "print(sorted(m for m in ('colour', 'matplotlib', 'mitsuba', 'drjit') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_an_image_shows_itself_in_a_notebook_as_its_srgb_preview():
+    import imageio.v3 as iio
+
+    import raster
+    from raster.output.preview import to_srgb8
+
+    img = raster.render(raster.load_scene("scenes/cornell.toml").with_size((24, 16)))
+    png = img._repr_png_()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    assert np.array_equal(iio.imread(png, extension=".png"), to_srgb8(img.rgb))
