@@ -15,6 +15,9 @@ import numpy as np
 from . import validate
 from .errors import SceneError
 
+#: The widest field of view a camera takes, in degrees.
+MAX_FOV = 179.9
+
 
 class Camera:
     """A pinhole camera.
@@ -36,7 +39,7 @@ class Camera:
         self.eye = validate.vector(eye, "camera eye")
         self.target = validate.vector(target, "camera target")
         self.up = validate.vector(up, "camera up")
-        self.fov = validate.number(fov, "camera fov", low=0, low_open=True, high=179.9)
+        self.fov = validate.number(fov, "camera fov", low=0, low_open=True, high=MAX_FOV)
         self.near = validate.number(near, "camera near", low=0, low_open=True)
         if (not isinstance(size, (list, tuple)) or len(size) != 2
                 or not all(isinstance(s, (int, np.integer)) and not isinstance(s, bool) and s > 0 for s in size)):

@@ -33,6 +33,9 @@ cross-check. ``I_l`` is a light's intensity, ``f(d)`` its attenuation.
 | point light, ``f = 1/d^2`` | ``textbook_point``, weight ``I_l f(d)``        | ``point``, intensity ``pi I_l``        |
 | ``f = min(1, 1/q(d))``     | ``textbook_point``, ``quadratic``              | no twin: the light is left out         |
 | (``q = a0+a1 d+a2 d^2``)   | (or ``none`` for ``f = 1``)                    |                                        |
+| Warn spotlight ``cos^p``,  | ``textbook_spot``: ``textbook_point`` weight   | no twin (Mitsuba's ``spot`` ramps      |
+| cone, flaps                | times ``cos^p``, 0 outside cone and flaps, in  | linearly to its cutoff, has no flaps): |
+|                            | Mitsuba's ``look_at`` light frame              | the light is left out                  |
 | directional light          | ``directional``, irradiance ``I_l``, same      | ``directional``, irradiance ``pi I_l`` |
 |                            | ``direction`` (where light travels)            |                                        |
 | ambient ``k_a I_a``        | ``k_a I_a`` per object, added at the visible   | ``constant`` environment ``I_a``:      |

@@ -12,9 +12,11 @@ Conventions
   convention (the raster's lowest triangle index, Mitsuba's traversal order). Any other
   disagreement is an error. The *determinate agreement* leaves the ties out: the
   fraction of the pixels that geometry decides on which both images agree.
-* A light *lights* a pixel when the reference's shadow ray reaches it and the shading
-  normal faces it by more than :data:`LIT_COSINE` (``N.L > 1e-4``): the band around the
-  terminator, where the specular term jumps from zero, is not compared.
+* A light *lights* a pixel when the reference's shadow ray reaches it, the shading
+  normal faces it by more than :data:`LIT_COSINE` (``N.L > 1e-4``) and the light sends
+  light there (its reference contribution is not zero: outside a spotlight's cone or
+  flaps it is): the band around the terminator, where the specular term jumps from
+  zero, is not compared.
 * *Near an id edge*: some pixel of the 3 x 3 neighbourhood shows another object in
   either image.
 """
@@ -183,13 +185,13 @@ def comparable(scene, image, ref) -> dict:
 
     same : both see the same object and the same triangle.
     away : ``same`` and not near an id edge.
-    lit : every light lights the pixel (reference shadow rays and normals).
+    lit : every light lights the pixel (reference shadow rays, normals and contributions).
     terminator : some light grazes the surface (|N.L| <= LIT_COSINE).
     """
     same = (image.object_id == ref.object_id) & (image.face == ref.face) & (ref.object_id >= 0)
     away = same & ~near_edges(image.object_id, ref.object_id)
     cos = light_cosines(scene, ref.position, ref.normal)
-    lit = np.all((cos > LIT_COSINE) & (ref.shadow < 0.5), axis=-1)
+    lit = np.all((cos > LIT_COSINE) & (ref.shadow < 0.5) & np.any(ref.lights > 0, axis=-1), axis=-1)
     terminator = np.any(np.abs(cos) <= LIT_COSINE, axis=-1)
     return {"same": same, "away": away, "lit": lit, "terminator": terminator}
 
@@ -259,7 +261,8 @@ def closed_form(scene, light, material, plane_point, plane_normal, two_sided, xs
 
     Each pixel ray meets the plane at ``p``; with ``N`` the plane's normal (turned to
     the eye if the surface is two-sided), ``L`` towards the light, ``V`` towards the eye:
-    ``f(d) I_l [k_d N.L + k_s spec]``, ``spec`` Blinn ``(N.H)^ns`` or Phong ``(V.R)^ns``.
+    ``f(d) w(p) I_l [k_d N.L + k_s spec]``, ``spec`` Blinn ``(N.H)^ns`` or Phong
+    ``(V.R)^ns``, ``w`` Warn's spotlight factor (:func:`warn`; 1 for other lights).
     Also returns the distance to the light and the angle of incidence (degrees).
     """
     cam = scene.camera
@@ -278,7 +281,7 @@ def closed_form(scene, light, material, plane_point, plane_normal, two_sided, xs
         to_light = light.position - p
         dist = np.linalg.norm(to_light, axis=1)
         to_light = to_light / dist[:, None]
-        scale = attenuation(light.attenuation, dist)
+        scale = attenuation(light.attenuation, dist) * warn(light.twin("textbook"), p)
     n_dot_l = np.sum(n * to_light, axis=1)
     if material.specular == "phong":
         cos_spec = np.sum(v * (2 * n_dot_l[:, None] * n - to_light), axis=1)
@@ -300,6 +303,28 @@ def attenuation(spec, d) -> np.ndarray:
         return np.ones_like(d)
     a0, a1, a2 = spec
     return np.minimum(1.0, 1.0 / (a0 + a1 * d + a2 * d * d))
+
+
+def warn(twin, p) -> np.ndarray:
+    """Warn's spotlight factor (n,) at points ``p`` (n, 3), written out here from the numbers
+    of the light's textbook twin (a ``textbook_spot`` dictionary): ``cos^p(gamma)`` where
+    ``gamma <= cutoff`` and every flap bound holds, 0 elsewhere. The light frame is
+    ``look_at(position, target, up)``: +z along the axis, +x = normalize(up x z), +y = z x x;
+    flap bounds ``x0 <= x <= x1`` (likewise y, z) are light-frame coordinates of ``p``.
+    1 for a twin without an axis (no ``target``): an isotropic source."""
+    if "target" not in twin:
+        return np.ones(len(p))
+    position, target, up = (np.asarray(twin[k], dtype=np.float64) for k in ("position", "target", "up"))
+    z = (target - position) / np.linalg.norm(target - position)
+    x = np.cross(up, z)
+    x /= np.linalg.norm(x)
+    offset = p - position
+    local = offset @ np.stack([x, np.cross(z, x), z]).T
+    cos = local[:, 2] / np.linalg.norm(offset, axis=1)
+    inside = cos >= np.cos(np.radians(twin["cutoff"]))
+    for k, axis in enumerate("xyz"):
+        inside &= (local[:, k] >= twin.get(f"{axis}0", -np.inf)) & (local[:, k] <= twin.get(f"{axis}1", np.inf))
+    return np.where(inside, np.maximum(cos, 0.0) ** twin["exponent"], 0.0)
 
 
 def planar_patches(geometry):
@@ -327,7 +352,10 @@ def planar_patches(geometry):
 
 def falloff(scene, geometry, image, ref, single_light_images, masks) -> list[Profile]:
     """Profiles of each light's radiance along a row and a column across the most visible
-    lit planar patches (:data:`MAX_PATCHES` per light).
+    lit planar patches (:data:`MAX_PATCHES` per light, ranked by the pixels the light
+    reaches), through the patch's middle for a light at infinity, else through its
+    brightest pixel in the reference (a point light's foot on a diffuse patch, a
+    spotlight's hot spot), so that a spotlight's lines cross its cone and flaps.
 
     ``single_light_images`` are the raster's renders of the scene with only light i and no
     ambient term; the Mitsuba side is the reference's per-light channel.
@@ -342,8 +370,10 @@ def falloff(scene, geometry, image, ref, single_light_images, masks) -> list[Pro
     cos = light_cosines(scene, ref.position, ref.normal)
     profiles = []
     for i, light in enumerate(scene.lights):
+        contribution = ref.lights[..., i, :].max(axis=-1)
         usable = masks["away"] & (poly_raster == poly_ref) & (cos[..., i] > LIT_COSINE)
-        counts = {p: int(np.count_nonzero(usable & (poly_ref == p))) for p in patches}
+        reached = usable & (contribution > 0)
+        counts = {p: int(np.count_nonzero(reached & (poly_ref == p))) for p in patches}
         ranked = sorted((p for p in counts if counts[p] >= MIN_PROFILE), key=lambda p: -counts[p])[:MAX_PATCHES]
         for p in ranked:
             obj_index, point, normal = patches[p]
@@ -353,8 +383,7 @@ def falloff(scene, geometry, image, ref, single_light_images, masks) -> list[Pro
             if light.at_infinity:
                 anchor = len(ys) // 2
             else:
-                foot = light.position - np.dot(light.position - point, normal) * normal
-                anchor = int(np.argmin(np.linalg.norm(ref.position[ys, xs] - foot, axis=1)))
+                anchor = int(np.argmax(contribution[ys, xs]))
             for axis, line in (("row", ys[anchor]), ("column", xs[anchor])):
                 on = region[line, :] if axis == "row" else region[:, line]
                 idx = np.flatnonzero(on)

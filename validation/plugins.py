@@ -10,11 +10,14 @@ the integrator that makes the pixel-centre reference.
   weight is ``I_l f(d)``, with ``f`` the raster's attenuation (raster/lights.py).
   Under Mitsuba's ``direct`` integrator a point's contribution is weight x ``eval``,
   so the pair gives exactly ``f(d) I_l [k_d (N.L) + k_s spec]``.
+* ``textbook_spot`` emitter: Warn's spotlight, the ``textbook_point`` weight times
+  ``cos^p(gamma)`` inside the cone ``gamma <= cutoff`` and the flaps, 0 outside
+  (raster/lights/spot.py); the light frame is Mitsuba's own ``look_at(position, target, up)``.
 * :class:`ReferenceIntegrator`: at each camera ray, every light evaluated in turn (no light
   selection, so no noise), shadow rays optional, the ambient term ``k_a I_a`` added as a
   constant per object, and the per-pixel records as AOV channels.
 
-Both plugins are registered with :func:`register` once the variant is set.
+The plugins are registered with :func:`register` once the variant is set.
 """
 
 from __future__ import annotations
@@ -25,10 +28,12 @@ ATTENUATION_MODES = ("inverse-square", "none", "quadratic")
 
 
 def register(mi):
-    """Register the ``textbook`` BSDF and the ``textbook_point`` emitter for the current variant."""
-    bsdf_class, emitter_class = _classes(mi)
+    """Register the ``textbook`` BSDF and the ``textbook_point`` and ``textbook_spot`` emitters
+    for the current variant."""
+    bsdf_class, point_class, spot_class = _classes(mi)
     mi.register_bsdf("textbook", lambda props: bsdf_class(props))
-    mi.register_emitter("textbook_point", lambda props: emitter_class(props))
+    mi.register_emitter("textbook_point", lambda props: point_class(props))
+    mi.register_emitter("textbook_spot", lambda props: spot_class(props))
 
 
 def _classes(mi):
@@ -130,6 +135,10 @@ def _classes(mi):
             a0, a1, a2 = self.coefficients
             return dr.minimum(1.0, 1.0 / (a0 + a1 * d + a2 * d * d))
 
+        def profile(self, p):
+            """The emitted intensity's factor towards points p (1: isotropic)."""
+            return 1.0
+
         def sample_direction(self, it, sample, active=True):
             to_light = self.position - it.p
             dist = dr.norm(to_light)
@@ -141,7 +150,8 @@ def _classes(mi):
             ds.time = it.time
             ds.pdf = 1.0
             ds.delta = True
-            return ds, dr.select(active, mi.Spectrum(self.intensity * self.attenuation(dist)), mi.Spectrum(0.0))
+            weight = self.intensity * (self.attenuation(dist) * self.profile(it.p))
+            return ds, dr.select(active, mi.Spectrum(weight), mi.Spectrum(0.0))
 
         def pdf_direction(self, it, ds, active=True):
             return mi.Float(0.0)
@@ -162,7 +172,41 @@ def _classes(mi):
         def to_string(self):
             return f"TextbookPointLight[position={self.position}, intensity={self.intensity}, {self.mode}]"
 
-    return TextbookBSDF, TextbookPointLight
+    class TextbookSpotLight(TextbookPointLight):
+        """Warn's spotlight: the point light's weight times ``cos^p(gamma)`` inside the cone
+        and the flaps, 0 outside.
+
+        Properties as ``textbook_point``, and ``target``, ``up`` (points), ``exponent`` (p),
+        ``cutoff`` (cone half-angle in degrees), flap bounds ``x0``, ``x1``, ``y0``, ``y1``,
+        ``z0``, ``z1`` (light-frame coordinates; each one absent = unbounded).
+        """
+
+        def __init__(self, props):
+            TextbookPointLight.__init__(self, props)
+            position = np.asarray(self.position, dtype=np.float64).ravel()[:3]
+            to_world = mi.ScalarTransform4f().look_at(origin=position.tolist(), target=list(props.get("target")),
+                                                      up=list(props.get("up")))
+            self.to_local = mi.Transform4f(to_world.inverse())
+            self.exponent = float(props.get("exponent", 0.0))
+            self.cutoff = float(props.get("cutoff", 90.0))
+            self.cos_cutoff = float(np.cos(np.radians(self.cutoff)))
+            bounds = [(k, float(props.get(f"{axis}0", -np.inf)), float(props.get(f"{axis}1", np.inf)))
+                      for k, axis in enumerate("xyz")]
+            self.bounds = [b for b in bounds if np.isfinite(b[1:]).any()]
+
+        def profile(self, p):
+            local = self.to_local @ p
+            cos = local.z / dr.maximum(dr.norm(local), 1e-30)
+            inside = cos >= self.cos_cutoff
+            for k, low, high in self.bounds:
+                inside &= (local[k] >= low) & (local[k] <= high)
+            return dr.select(inside, dr.power(dr.maximum(cos, 1e-30), self.exponent), 0.0)
+
+        def to_string(self):
+            return (f"TextbookSpotLight[position={self.position}, intensity={self.intensity}, {self.mode}, "
+                    f"exponent={self.exponent}, cutoff={self.cutoff}, bounds={self.bounds}]")
+
+    return TextbookBSDF, TextbookPointLight, TextbookSpotLight
 
 
 def reference_integrator(mi, *, eye, objects, lights, ambient, background, shadows):

@@ -10,12 +10,13 @@
   ``hdrfilm`` with a ``box`` filter, RGB, float32; the ``stratified`` sampler without
   jitter, which samples the exact pixel centres at 1 spp and a k x k grid at k^2 spp.
 * Materials and lights, ``plugins="textbook"``: the ``textbook`` BSDF (two-sided for open
-  meshes) and ``textbook_point`` emitters (any attenuation), ``directional`` emitters of
-  irradiance ``I_l``. ``plugins="physical"``: ``diffuse`` of reflectance ``k_d`` (inside
-  ``twosided`` for open meshes), ``point`` of intensity ``pi I_l`` for inverse-square
-  lights, ``directional`` of irradiance ``pi I_l``, and a ``constant`` environment of
-  radiance ``I_a``. Point lights with no physical twin (attenuation other than
-  inverse-square) are left out; :func:`physical_gaps` names them. With
+  meshes), ``textbook_point`` and ``textbook_spot`` emitters (any attenuation),
+  ``directional`` emitters of irradiance ``I_l``. ``plugins="physical"``: ``diffuse`` of
+  reflectance ``k_d`` (inside ``twosided`` for open meshes), ``point`` of intensity
+  ``pi I_l`` for inverse-square lights, ``directional`` of irradiance ``pi I_l``, and a
+  ``constant`` environment of radiance ``I_a``. Lights with no physical twin (attenuation
+  other than inverse-square, Warn's spotlights) are left out; :func:`physical_gaps` names
+  them. Each light gives its own emitter (``light.twin``). With
   ``transparency=True`` materials with ``k_t > 0`` are wrapped in ``mask``.
 """
 

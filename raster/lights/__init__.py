@@ -12,6 +12,7 @@ from .attenuation import Attenuation
 from .base import Light, LightSamples
 from .directional import DirectionalLight
 from .point import PointLight
+from .spot import SpotLight
 
 LIGHT_TYPES: dict[str, type[Light]] = {}
 
@@ -29,8 +30,8 @@ def unregister(kind: str) -> None:
     LIGHT_TYPES.pop(kind, None)
 
 
-for _cls in (PointLight, DirectionalLight):
+for _cls in (PointLight, DirectionalLight, SpotLight):
     register(_cls)
 
-__all__ = ["Attenuation", "DirectionalLight", "LIGHT_TYPES", "Light", "LightSamples", "PointLight", "register",
-           "unregister"]
+__all__ = ["Attenuation", "DirectionalLight", "LIGHT_TYPES", "Light", "LightSamples", "PointLight", "SpotLight",
+           "register", "unregister"]

@@ -52,3 +52,18 @@ class Attenuation:
         if isinstance(self.spec, tuple):
             return {"attenuation": "quadratic", "a0": self.spec[0], "a1": self.spec[1], "a2": self.spec[2]}
         return {"attenuation": self.spec}
+
+
+class Attenuated:
+    """Mixin of the lights attenuated by ``self.falloff`` (an :class:`Attenuation`)."""
+
+    falloff: Attenuation
+
+    @property
+    def attenuation(self):
+        """The attenuation as given: "inverse-square", "none" or (a0, a1, a2)."""
+        return self.falloff.spec
+
+    def attenuate(self, d) -> np.ndarray:
+        """The factor f(d) for distances ``d`` (array)."""
+        return self.falloff(d)

@@ -10,11 +10,11 @@ import numpy as np
 
 from .. import validate
 from ..arrays import unit_and_length
-from .attenuation import Attenuation
+from .attenuation import Attenuated, Attenuation
 from .base import Light, LightSamples, rgb
 
 
-class PointLight(Light):
+class PointLight(Attenuated, Light):
     """An isotropic point source at ``position`` with intensity ``I_l`` (RGB)."""
 
     kind = "point"
@@ -26,19 +26,8 @@ class PointLight(Light):
         self.falloff = Attenuation(attenuation)
         self.name = validate.name(name, "point light name")
 
-    @property
-    def attenuation(self):
-        """The attenuation as given: "inverse-square", "none" or (a0, a1, a2)."""
-        return self.falloff.spec
-
-    def attenuate(self, d) -> np.ndarray:
-        """The factor f(d) for distances ``d`` (array)."""
-        return self.falloff(d)
-
     def samples(self, points) -> LightSamples:
-        direction, distance = unit_and_length(self.position.astype(points.dtype) - points)
-        return LightSamples(direction[None], distance[None], self.falloff(distance)[None], self.intensity,
-                            self.position[None, None])
+        return radial_samples(self.position, self.intensity, self.falloff, points)
 
     def twin(self, plugins):
         if plugins == "physical":
@@ -58,3 +47,10 @@ class PointLight(Light):
 
     def _fields(self):
         return {"position": self.position, "intensity": self.intensity, "attenuation": self.attenuation}
+
+
+def radial_samples(position, intensity, falloff, points) -> LightSamples:
+    """The one sample of a source at ``position`` (3,) seen from ``points`` (n, 3), in their
+    float type: direction, distance ``d`` and scale ``falloff(d)``."""
+    direction, distance = unit_and_length(position.astype(points.dtype) - points)
+    return LightSamples(direction[None], distance[None], falloff(distance)[None], intensity, position[None, None])
