@@ -41,7 +41,7 @@ class Attenuation:
         if d.dtype.kind != "f":
             d = d.astype(np.float64)
         if self.spec == "inverse-square":
-            return 1 / np.maximum(d, np.finfo(d.dtype).tiny) ** 2
+            return 1 / np.maximum(d * d, np.finfo(d.dtype).tiny)
         if self.spec == "none":
             return np.ones_like(d)
         a0, a1, a2 = (d.dtype.type(a) for a in self.spec)

@@ -81,9 +81,7 @@ class SpotLight(Attenuated, Light):
 
     def samples(self, points) -> LightSamples:
         out = radial_samples(self.position, self.intensity, self.falloff, points)
-        factor = self.warn(points).astype(points.dtype)
-        # where the factor is 0 the scale is 0, even at d = 0 (where f(d) may be inf)
-        out.scale = np.multiply(out.scale, factor, out=np.zeros_like(out.scale), where=factor > 0)
+        out.scale *= self.warn(points).astype(points.dtype)
         return out
 
     def twin(self, plugins):
