@@ -13,6 +13,7 @@ from .attenuation import Attenuation
 from .base import Light, LightSamples
 from .directional import DirectionalLight
 from .point import PointLight
+from .spot import SpotLight
 
 
 def _check(cls):
@@ -23,8 +24,8 @@ def _check(cls):
 LIGHT_TYPES = Registry("light type", key=lambda cls: cls.kind, check=_check)
 register, unregister = LIGHT_TYPES.register, LIGHT_TYPES.unregister
 
-for _cls in (PointLight, DirectionalLight):
+for _cls in (PointLight, DirectionalLight, SpotLight):
     register(_cls)
 
-__all__ = ["Attenuation", "DirectionalLight", "LIGHT_TYPES", "Light", "LightSamples", "PointLight", "register",
-           "unregister"]
+__all__ = ["Attenuation", "DirectionalLight", "LIGHT_TYPES", "Light", "LightSamples", "PointLight", "SpotLight",
+           "register", "unregister"]
