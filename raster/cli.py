@@ -34,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     render = sub.add_parser("render", help="render a scene file to EXR",
                             description="Render a TOML scene file to a linear OpenEXR image "
                             "(channels R, G, B, Z = distance from the eye, object_id).")
-    render.add_argument("scene", help="scene file (TOML, see DESIGN §5)")
+    render.add_argument("scene", help="scene file (TOML; the format: docs/scenes.md in the repository)")
     render.add_argument("-o", "--output", required=True, help="output EXR path (written atomically)")
     render.add_argument("--hsr", default="zbuffer", choices=list(METHODS) + ["auto"],
                         help="hidden-surface method (default: zbuffer); 'backface' is only exact for one "

@@ -1,4 +1,4 @@
-"""Scene files: TOML (DESIGN §5) read with the standard library's tomllib.
+"""Scene files: TOML read with the standard library's tomllib (the format: docs/scenes.md).
 
 Every error names the file, the table and the key, and what was expected.
 """
@@ -39,14 +39,14 @@ def load_scene(path) -> Scene:
 
 
 def scene_from_dict(data: dict, source: str = "<scene>", base=Path(".")) -> Scene:
-    """Build a scene from the parsed TOML tables (see DESIGN §5)."""
+    """Build a scene from the parsed TOML tables (the format: docs/scenes.md)."""
     _no_unknown(data, TOP_LEVEL, source, "")
     if "camera" not in data:
         raise SceneError(where(source, "[camera]", "missing table"))
     camera_table = dict(data["camera"]) if isinstance(data["camera"], dict) else data["camera"]
     data = dict(data)
     for key in ("ambient", "background"):
-        # Written after [camera] (as in DESIGN's example), TOML puts these top-level keys in
+        # Written after [camera] (a common slip), TOML puts these top-level keys in
         # the camera table; take them from there.
         if isinstance(camera_table, dict) and key in camera_table:
             if key in data:

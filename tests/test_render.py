@@ -1,4 +1,4 @@
-"""raster.render: the public contract of DESIGN §3, and back-face detection alone."""
+"""raster.render: the public contract (arrays, conventions, options), and back-face detection alone."""
 
 import numpy as np
 import pytest

@@ -20,7 +20,7 @@ def build_parser() -> argparse.ArgumentParser:
                              description="Render a scene with the raster and with Mitsuba (textbook plugins at the "
                              "exact pixel centres), compare visibility, shadow regions, falloff and radiance, and "
                              "optionally write an HTML report.")
-    compare.add_argument("scene", help="scene file (TOML, see DESIGN §5)")
+    compare.add_argument("scene", help="scene file (TOML; the format: docs/scenes.md in the repository)")
     compare.add_argument("--hsr", default="zbuffer", choices=list(METHODS) + ["auto"],
                          help="raster hidden-surface method (default zbuffer; auto: the cheapest exact one)")
     compare.add_argument("--shading", default="phong", choices=list(SHADING) + ["auto"],

@@ -1,6 +1,6 @@
 """``validation.compare``: the raster against Mitsuba on one scene.
 
-Three comparisons (DESIGN §6) and a full-image one:
+Three comparisons and a full-image one:
 
 * visibility: the fraction of pixels with the same object id; every disagreement is an
   edge tie, a depth tie (coplanar surfaces) or an error (see :mod:`validation.metrics`);
