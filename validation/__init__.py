@@ -59,6 +59,7 @@ instead of picking one at random, so the reference is noise-free; tests check th
 equals Mitsuba's ``direct`` light by light (:func:`direct`).
 """
 
+from .assertion import MitsubaMismatch, assert_matches_mitsuba
 from .cache import ReferenceCache
 from .compare import THRESHOLDS, Comparison, compare
 from .reference import Reference, ambient_environment, direct, reference
@@ -67,6 +68,7 @@ from .translate import to_mitsuba
 from .variant import choose_variant, chosen
 
 __all__ = [
-    "Comparison", "Reference", "ReferenceCache", "THRESHOLDS", "ambient_environment", "choose_variant", "chosen",
+    "Comparison", "MitsubaMismatch", "Reference", "ReferenceCache", "THRESHOLDS", "ambient_environment",
+    "assert_matches_mitsuba", "choose_variant", "chosen",
     "compare", "direct", "reference", "to_mitsuba", "write_report",
 ]

@@ -78,11 +78,13 @@ def cache_key(scene: Scene, settings: dict) -> str:
 class ReferenceCache:
     """References on disk in ``directory`` (default :func:`default_directory`).
 
+    ``refresh``: render every reference again (and store it) instead of reading it.
     ``hits`` and ``misses`` count the lookups of this instance.
     """
 
-    def __init__(self, directory=None):
+    def __init__(self, directory=None, refresh: bool = False):
         self.directory = Path(directory) if directory is not None else default_directory()
+        self.refresh = bool(refresh)
         self.hits = 0
         self.misses = 0
 
@@ -90,9 +92,10 @@ class ReferenceCache:
         return self.directory / f"{key}.npz"
 
     def get(self, scene: Scene, plugins: str = "textbook", spp: int = 1, shadows: bool = False,
-            refresh: bool = False) -> Reference:
+            refresh: bool | None = None) -> Reference:
         """The reference of ``scene``, from the cache, or rendered and stored (``refresh``:
-        always rendered)."""
+        always rendered; default the cache's own setting)."""
+        refresh = self.refresh if refresh is None else refresh
         from .reference import reference, settings
 
         key = cache_key(scene, settings(plugins, spp, shadows))

@@ -50,13 +50,14 @@ def main(argv=None) -> int:
 def _compare(args) -> int:
     from raster import load_scene
 
+    from .cache import ReferenceCache
     from .compare import compare
     from .report import write_report
 
     scene = load_scene(args.scene)
     if args.size:
         scene = scene.with_size(args.size)
-    result = compare(scene, hsr=args.hsr, shading=args.shading)
+    result = compare(scene, hsr=args.hsr, shading=args.shading, cache=ReferenceCache())
     for name, value in result.table():
         print(f"{name}: {value}")
     if args.report:

@@ -172,7 +172,7 @@ def _num(x):
     return "n/a" if x is None else f"{x:.3g}"
 
 
-def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, physical=None,
+def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, physical=None, cache=None,
             **render_options) -> Comparison:
     """Compare the raster's rendering of ``scene`` with Mitsuba's.
 
@@ -181,11 +181,15 @@ def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, 
     scene : the scene Mitsuba renders (the truth).
     raster_scene : the scene the raster renders, by default ``scene`` (pass a modified
         one to check that a wrong raster is caught).
-    reference, physical : precomputed references (e.g. from the cache); rendered if None.
+    reference, physical : precomputed references; rendered (or taken from ``cache``, a
+        :class:`validation.ReferenceCache`) if None.
     render_options : keyword options of :func:`raster.render` (hsr, shading, shadows).
     """
-    from .reference import reference as make_reference
+    from .reference import reference as render_reference
     from .variant import chosen
+
+    def make_reference(scene, plugins="textbook"):
+        return render_reference(scene, plugins=plugins) if cache is None else cache.get(scene, plugins=plugins)
 
     if not isinstance(scene, Scene):
         raise SceneError(f"compare: expected a raster.Scene, got {type(scene).__name__}")

@@ -9,6 +9,9 @@ reference_cache : the :class:`validation.cache.ReferenceCache` (``--reference-ca
 mitsuba_reference : ``get(scene, plugins="textbook", spp=1, shadows=False)`` returning a
     :class:`validation.Reference`, from the cache when the scene and the settings are
     unchanged, rendered (and stored) otherwise; ``--refresh-references`` renders every one.
+assert_matches_mitsuba : ``check(scene, raster_scene=None, thresholds=None, **render_options)``,
+    :func:`validation.assert_matches_mitsuba` with references from that cache and the
+    report of a failure written under pytest's temporary folder.
 
 Nothing here imports Mitsuba until a fixture is used.
 """
@@ -38,14 +41,26 @@ def mitsuba_variant():
 def reference_cache(pytestconfig):
     from .cache import ReferenceCache
 
-    return ReferenceCache(pytestconfig.getoption("--reference-cache"))
+    return ReferenceCache(pytestconfig.getoption("--reference-cache"),
+                          refresh=pytestconfig.getoption("--refresh-references"))
 
 
 @pytest.fixture(scope="session")
-def mitsuba_reference(pytestconfig, reference_cache, mitsuba_variant):
-    refresh = pytestconfig.getoption("--refresh-references")
-
+def mitsuba_reference(reference_cache, mitsuba_variant):
     def get(scene, plugins="textbook", spp=1, shadows=False):
-        return reference_cache.get(scene, plugins=plugins, spp=spp, shadows=shadows, refresh=refresh)
+        return reference_cache.get(scene, plugins=plugins, spp=spp, shadows=shadows)
 
     return get
+
+
+@pytest.fixture
+def assert_matches_mitsuba(reference_cache, mitsuba_variant, tmp_path_factory, request):
+    from .assertion import assert_matches_mitsuba as check
+
+    title = request.node.name
+
+    def run(scene, raster_scene=None, *, thresholds=None, **render_options):
+        return check(scene, raster_scene, thresholds=thresholds, cache=reference_cache, title=title,
+                     report=tmp_path_factory.mktemp("mitsuba-report"), **render_options)
+
+    return run
