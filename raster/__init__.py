@@ -17,7 +17,7 @@ from .camera import Camera
 from .errors import SceneError
 from .geometry import prepare
 from .image import Image
-from .lights import DirectionalLight, Light, PointLight
+from .lights import AreaLight, DirectionalLight, Light, PointLight
 from .loader import load_scene
 from .mesh import Mesh
 from .output.exr import read_exr, write_exr
@@ -26,7 +26,7 @@ from .render import METHODS, TransparencyWarning, render
 from .scene import Material, Object, Scene
 
 __all__ = [
-    "Camera", "DirectionalLight", "Image", "Light", "METHODS", "Material", "Mesh", "Object", "PointLight", "Scene",
-    "SceneError", "TransparencyWarning", "load_scene", "mesh", "prepare", "read_exr", "render", "write_exr",
+    "AreaLight", "Camera", "DirectionalLight", "Image", "Light", "METHODS", "Material", "Mesh", "Object", "PointLight",
+    "Scene", "SceneError", "TransparencyWarning", "load_scene", "mesh", "prepare", "read_exr", "render", "write_exr",
     "write_png",
 ]

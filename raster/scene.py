@@ -26,11 +26,15 @@ class Material:
     ns : float, the specular (Phong) exponent; default 32.
     kt : float in [0, 1], transparency coefficient; default 0 (opaque).
     specular : ``"blinn"`` (N.H, default) or ``"phong"`` (V.R).
+    emission : RGB radiance the surface shows from its front side (black from behind),
+        whatever lights it; default 0. It lights nothing: an area light's drawn surface
+        carries its radiance here, while the light itself does the lighting.
 
     A material is immutable (scenes keep tables made from it).
     """
 
-    def __init__(self, name="default", kd=(0.5, 0.5, 0.5), ka=None, ks=0.0, ns=32.0, kt=0.0, specular="blinn"):
+    def __init__(self, name="default", kd=(0.5, 0.5, 0.5), ka=None, ks=0.0, ns=32.0, kt=0.0, specular="blinn",
+                 emission=0.0):
         if not isinstance(name, str) or not name:
             raise SceneError(f"material name: expected a non-empty string, got {name!r}")
         self.name = name
@@ -40,7 +44,8 @@ class Material:
         self.ns = validate.number(ns, f"material {name!r} ns", low=0)
         self.kt = validate.number(kt, f"material {name!r} kt", low=0, high=1)
         self.specular = validate.choice(specular, f"material {name!r} specular", SPECULAR_MODELS)
-        for array in (self.kd, self.ka, self.ks):
+        self.emission = validate.vector(emission, f"material {name!r} emission", nonnegative=True)
+        for array in (self.kd, self.ka, self.ks, self.emission):
             array.setflags(write=False)
         self._frozen = True
 
@@ -51,15 +56,20 @@ class Material:
 
     def __repr__(self):
         return (f"Material({self.name!r}, kd={self.kd.tolist()}, ka={self.ka.tolist()}, ks={self.ks.tolist()}, "
-                f"ns={self.ns}, kt={self.kt}, specular={self.specular!r})")
+                f"ns={self.ns}, kt={self.kt}, specular={self.specular!r}, emission={self.emission.tolist()})")
 
 
 class Object:
     """A named mesh with a material. Closed meshes are one-sided, open ones two-sided.
 
+    ``emits_for`` is the index of the light whose own surface the object is (an area
+    light's parallelogram), None for the scene's ordinary objects. The scene makes these
+    objects from its lights; shadow methods leave an object out of its own light's
+    shadow test (a light is never blocked by itself).
+
     Immutable, like the scene that holds it (:meth:`with_material` makes a changed copy)."""
 
-    def __init__(self, name, mesh, material=None):
+    def __init__(self, name, mesh, material=None, *, emits_for=None):
         if not isinstance(name, str) or not name:
             raise SceneError(f"object name: expected a non-empty string, got {name!r}")
         if not isinstance(mesh, Mesh):
@@ -68,15 +78,18 @@ class Object:
             material = Material()
         if not isinstance(material, Material):
             raise SceneError(f"object {name!r} material: expected a raster.Material, got {type(material).__name__}")
-        self._name, self._mesh, self._material = name, mesh, material
+        if emits_for is not None:
+            emits_for = validate.number(emits_for, f"object {name!r} emits_for", low=0, integer=True)
+        self._name, self._mesh, self._material, self._emits_for = name, mesh, material, emits_for
 
     name = property(lambda self: self._name)
     mesh = property(lambda self: self._mesh)
     material = property(lambda self: self._material)
+    emits_for = property(lambda self: self._emits_for, doc="Index of the light this object is the surface of, or None.")
 
     def with_material(self, material) -> "Object":
         """The same object with another material."""
-        return Object(self.name, self.mesh, material)
+        return Object(self.name, self.mesh, material, emits_for=self.emits_for)
 
     @property
     def two_sided(self) -> bool:
@@ -93,21 +106,21 @@ class Scene:
     scene is immutable (``objects`` and ``lights`` are tuples), so what is derived from
     it (the triangle table, the material table) is computed once; :meth:`with_size`
     and :meth:`replace` make changed copies.
+
+    Lights are named ``light.name`` or ``light<i>`` (:attr:`light_names`). A light that
+    can be seen (an area light: ``light.surface()``) is drawn as an object of its name,
+    appended after the given objects in light order, with ``emits_for`` its light index
+    and a black material whose ``emission`` is the light's radiance. Given objects with
+    ``emits_for`` set (another scene's drawn lights) are left out and made anew.
     """
 
     def __init__(self, camera, objects, lights=(), ambient=(0.0, 0.0, 0.0), background=(0.0, 0.0, 0.0)):
         if not isinstance(camera, Camera):
             raise SceneError(f"scene camera: expected a raster.Camera, got {type(camera).__name__}")
         objects = tuple(objects)
-        if not objects:
-            raise SceneError("scene objects: expected at least one object")
-        names = set()
         for obj in objects:
             if not isinstance(obj, Object):
                 raise SceneError(f"scene objects: expected raster.Object items, got {type(obj).__name__}")
-            if obj.name in names:
-                raise SceneError(f"scene objects: duplicate object name {obj.name!r}")
-            names.add(obj.name)
         lights = tuple(lights)
         for light in lights:
             if not isinstance(light, Light):
@@ -116,6 +129,15 @@ class Scene:
         light_names = tuple(light.name or f"light{i}" for i, light in enumerate(lights))
         if len(set(light_names)) != len(light_names):
             raise SceneError(f"scene lights: duplicate light names in {list(light_names)}")
+        objects = tuple(o for o in objects if o.emits_for is None) + _drawn_lights(lights, light_names)
+        if not objects:
+            raise SceneError("scene objects: expected at least one object")
+        names = set()
+        for obj in objects:
+            if obj.name in names:
+                clash = " (a drawn light has its light's name)" if obj.emits_for is not None else ""
+                raise SceneError(f"scene objects: duplicate object name {obj.name!r}{clash}")
+            names.add(obj.name)
         self._camera = camera
         self._objects = objects
         self._lights = lights
@@ -154,6 +176,7 @@ class Scene:
             "ns": np.array([m.ns for m in mats]),
             "kt": np.array([m.kt for m in mats]),
             "phong": np.array([m.specular == "phong" for m in mats]),
+            "emission": np.array([m.emission for m in mats]),
         }
         for array in table.values():
             array.setflags(write=False)
@@ -177,6 +200,17 @@ class Scene:
         return f"Scene({len(self.objects)} objects, {len(self.lights)} lights, {self.camera!r})"
 
 
+def _drawn_lights(lights, names) -> tuple:
+    """The objects that draw the lights one can see (see :class:`Scene`)."""
+    drawn = []
+    for i, (light, name) in enumerate(zip(lights, names)):
+        mesh = light.surface()
+        if mesh is not None:
+            black = Material(name, kd=0.0, ka=0.0, emission=light.intensity)
+            drawn.append(Object(name, mesh, black, emits_for=i))
+    return tuple(drawn)
+
+
 def is_transparent(scene) -> bool:
     """True when any object's material lets light through (k_t > 0)."""
     return any(o.material.kt > 0 for o in scene.objects)
@@ -184,5 +218,5 @@ def is_transparent(scene) -> bool:
 
 def material_table(scene) -> dict[str, np.ndarray]:
     """Per-object material coefficients stacked into arrays indexed by object id:
-    ``ka``, ``kd``, ``ks`` (O, 3), ``ns``, ``kt`` (O,), ``phong`` (O,) bool."""
+    ``ka``, ``kd``, ``ks``, ``emission`` (O, 3), ``ns``, ``kt`` (O,), ``phong`` (O,) bool."""
     return scene.materials

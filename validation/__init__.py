@@ -35,6 +35,8 @@ cross-check. ``I_l`` is a light's intensity, ``f(d)`` its attenuation.
 | (``q = a0+a1 d+a2 d^2``)   | (or ``none`` for ``f = 1``)                    |                                        |
 | directional light          | ``directional``, irradiance ``I_l``, same      | ``directional``, irradiance ``pi I_l`` |
 |                            | ``direction`` (where light travels)            |                                        |
+| area light ``L_e``,        | one ``textbook_patch`` per sample, weight      | ``area``, radiance ``L_e``, on the     |
+| n x n samples              | ``L_e (A/N) max(0, cos theta_j) / (pi d^2)``   | lamp's shape (the limit as n grows)    |
 | ambient ``k_a I_a``        | ``k_a I_a`` per object, added at the visible   | ``constant`` environment ``I_a``:      |
 |                            | point by the reference integrator              | equals ``k_a I_a`` on unoccluded       |
 |                            |                                                | convex objects if ``k_a = k_d``        |

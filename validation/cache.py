@@ -57,7 +57,7 @@ def scene_digest(scene: Scene) -> str:
     for obj in scene.objects:
         m = obj.material
         put("object", obj.name, obj.mesh.vertices, obj.mesh.faces, obj.mesh.vertex_normals, obj.two_sided,
-            m.kd, m.ka, m.ks, m.ns, m.kt, m.specular)
+            obj.emits_for, m.kd, m.ka, m.ks, m.ns, m.kt, m.specular, m.emission)
     for name, light in zip(scene.light_names, scene.lights):
         put("light", name, *light.digest())
     put("ambient", scene.ambient, "background", scene.background)
@@ -90,12 +90,12 @@ class ReferenceCache:
         return self.directory / f"{key}.npz"
 
     def get(self, scene: Scene, plugins: str = "textbook", spp: int = 1, shadows: bool = False,
-            refresh: bool = False) -> Reference:
-        """The reference of ``scene``, from the cache, or rendered and stored (``refresh``:
-        always rendered)."""
+            refresh: bool = False, emitter_samples: int = 1, seed: int | None = None) -> Reference:
+        """The reference of ``scene`` (see :func:`validation.reference`), from the cache, or
+        rendered and stored (``refresh``: always rendered)."""
         from .reference import reference, settings
 
-        key = cache_key(scene, settings(plugins, spp, shadows))
+        key = cache_key(scene, settings(plugins, spp, shadows, emitter_samples, seed))
         path = self.path(key)
         if path.exists() and not refresh:
             try:
@@ -107,7 +107,7 @@ class ReferenceCache:
             except (OSError, KeyError, ValueError):
                 pass                              # unreadable entry: render again below
         self.misses += 1
-        ref = reference(scene, plugins=plugins, spp=spp, shadows=shadows)
+        ref = reference(scene, plugins=plugins, spp=spp, shadows=shadows, emitter_samples=emitter_samples, seed=seed)
         self.directory.mkdir(parents=True, exist_ok=True)
         arrays = {name: getattr(ref, name) for name in Reference.ARRAYS}
         write_atomically(path, lambda tmp: _savez(tmp, arrays, ref.settings), ".npz")

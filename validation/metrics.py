@@ -258,9 +258,13 @@ def closed_form(scene, light, material, plane_point, plane_normal, two_sided, xs
     """The textbook radiance of ``light`` alone on a plane, at pixel centres (n, 3).
 
     Each pixel ray meets the plane at ``p``; with ``N`` the plane's normal (turned to
-    the eye if the surface is two-sided), ``L`` towards the light, ``V`` towards the eye:
-    ``f(d) I_l [k_d N.L + k_s spec]``, ``spec`` Blinn ``(N.H)^ns`` or Phong ``(V.R)^ns``.
-    Also returns the distance to the light and the angle of incidence (degrees).
+    the eye if the surface is two-sided), ``V`` towards the eye, and for each emitter of
+    the light's textbook twin (:func:`twin_emitters`) ``L`` towards it and ``s`` its
+    arriving intensity (:func:`emitter_scale`): the sum of
+    ``s [k_d N.L + k_s spec]`` over the emitters where ``N.L > 0``, ``spec`` Blinn
+    ``(N.H)^ns`` or Phong ``(V.R)^ns``. Also returns the distance to the light's centre
+    (the mean of its emitters' positions; inf at infinity) and the angle of incidence
+    from it (degrees).
     """
     cam = scene.camera
     rays = pixel_rays(cam, xs + 0.5, ys + 0.5)
@@ -270,25 +274,64 @@ def closed_form(scene, light, material, plane_point, plane_normal, two_sided, xs
     if two_sided:
         n[np.sum(n * (cam.eye - p), axis=1) < 0] *= -1
     v = -rays
+    value = np.zeros((len(p), 3))
+    for emitter in twin_emitters(light):
+        to_light, scale = emitter_scale(emitter, p)
+        n_dot_l = np.sum(n * to_light, axis=1)
+        if material.specular == "phong":
+            cos_spec = np.sum(v * (2 * n_dot_l[:, None] * n - to_light), axis=1)
+        else:
+            half = to_light + v
+            cos_spec = np.sum(n * half, axis=1) / np.linalg.norm(half, axis=1)
+        spec = np.where(cos_spec > 0, np.maximum(cos_spec, 0.0) ** material.ns, 0.0)
+        term = scale * (material.kd * n_dot_l[:, None] + material.ks * spec[:, None])
+        value += np.where((n_dot_l > 0)[:, None], term, 0.0)
+    centre = light_centre(light)
+    if centre is None:
+        to_centre, dist = emitter_scale(twin_emitters(light)[0], p)[0], np.full(len(p), np.inf)
+    else:
+        to_centre = centre - p
+        dist = np.linalg.norm(to_centre, axis=1)
+        to_centre = to_centre / dist[:, None]
+    angle = np.degrees(np.arccos(np.clip(np.sum(n * to_centre, axis=1), -1, 1)))
+    return value, dist, angle
+
+
+def twin_emitters(light) -> list[dict]:
+    """The emitter dictionaries of the light's textbook twin (one, or one per sample)."""
+    twin = light.twin("textbook")
+    return [twin] if isinstance(twin, dict) else list(twin)
+
+
+def light_centre(light):
+    """(3,) the mean position of the light's textbook emitters, or None for a light at infinity."""
     if light.at_infinity:
-        to_light = np.tile(-light.direction, (len(p), 1))
-        dist = np.full(len(p), np.inf)
-        scale = np.ones(len(p))
-    else:
-        to_light = light.position - p
-        dist = np.linalg.norm(to_light, axis=1)
-        to_light = to_light / dist[:, None]
-        scale = attenuation(light.attenuation, dist)
-    n_dot_l = np.sum(n * to_light, axis=1)
-    if material.specular == "phong":
-        cos_spec = np.sum(v * (2 * n_dot_l[:, None] * n - to_light), axis=1)
-    else:
-        half = to_light + v
-        cos_spec = np.sum(n * half, axis=1) / np.linalg.norm(half, axis=1)
-    spec = np.where(cos_spec > 0, np.maximum(cos_spec, 0.0) ** material.ns, 0.0)
-    value = (scale[:, None] * light.intensity) * (material.kd * n_dot_l[:, None] + material.ks * spec[:, None])
-    value = np.where((n_dot_l > 0)[:, None], value, 0.0)
-    return value, dist, np.degrees(np.arccos(np.clip(n_dot_l, -1, 1)))
+        return None
+    return np.mean([emitter["position"] for emitter in twin_emitters(light)], axis=0)
+
+
+def emitter_scale(emitter, p) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors (n, 3) from points ``p`` (n, 3) towards a textbook emitter and the RGB
+    intensity (n, 3) arriving from it, written out here from the plugins' definitions:
+    ``directional`` irradiance ``E`` along ``direction``: ``E``; ``textbook_point`` at
+    ``position``: ``I f(d)``; ``textbook_patch`` at ``position`` with ``normal``:
+    ``I max(0, cos theta) / d^2``."""
+    kind = emitter["type"]
+    if kind == "directional":
+        to_light = np.tile(-np.asarray(emitter["direction"], dtype=np.float64), (len(p), 1))
+        return to_light, np.tile(emitter["irradiance"]["value"], (len(p), 1))
+    to_light = np.asarray(emitter["position"], dtype=np.float64) - p
+    dist = np.linalg.norm(to_light, axis=1)
+    to_light = to_light / dist[:, None]
+    intensity = np.asarray(emitter["intensity"], dtype=np.float64)
+    if kind == "textbook_point":
+        mode = emitter["attenuation"]
+        spec = (emitter["a0"], emitter["a1"], emitter["a2"]) if mode == "quadratic" else mode
+        return to_light, attenuation(spec, dist)[:, None] * intensity
+    if kind == "textbook_patch":
+        cosine = np.maximum(-to_light @ np.asarray(emitter["normal"], dtype=np.float64), 0.0)
+        return to_light, (cosine / (dist * dist))[:, None] * intensity
+    raise ValueError(f"emitter_scale: no closed form for the emitter type {kind!r}")
 
 
 def attenuation(spec, d) -> np.ndarray:
@@ -350,10 +393,11 @@ def falloff(scene, geometry, image, ref, single_light_images, masks) -> list[Pro
             obj = scene.objects[obj_index]
             region = usable & (poly_ref == p)
             ys, xs = np.nonzero(region)
-            if light.at_infinity:
+            centre = light_centre(light)
+            if centre is None:
                 anchor = len(ys) // 2
             else:
-                foot = light.position - np.dot(light.position - point, normal) * normal
+                foot = centre - np.dot(centre - point, normal) * normal
                 anchor = int(np.argmin(np.linalg.norm(ref.position[ys, xs] - foot, axis=1)))
             for axis, line in (("row", ys[anchor]), ("column", xs[anchor])):
                 on = region[line, :] if axis == "row" else region[:, line]

@@ -1,5 +1,5 @@
-"""Mitsuba plugins written in Python: the textbook lobe, the textbook point light, and
-the integrator that makes the pixel-centre reference.
+"""Mitsuba plugins written in Python: the textbook lobe, the textbook point light, an
+area light's textbook patch, and the integrator that makes the pixel-centre reference.
 
 * ``textbook`` BSDF: ``eval`` returns the textbook's reflected fraction times the cosine,
   ``k_d (N.L) + k_s spec`` with ``spec = (N.H)^ns`` (Blinn) or ``(V.R)^ns`` (Phong), zero
@@ -10,11 +10,17 @@ the integrator that makes the pixel-centre reference.
   weight is ``I_l f(d)``, with ``f`` the raster's attenuation (raster/lights.py).
   Under Mitsuba's ``direct`` integrator a point's contribution is weight x ``eval``,
   so the pair gives exactly ``f(d) I_l [k_d (N.L) + k_s spec]``.
-* :class:`ReferenceIntegrator`: at each camera ray, every light evaluated in turn (no light
-  selection, so no noise), shadow rays optional, the ambient term ``k_a I_a`` added as a
-  constant per object, and the per-pixel records as AOV channels.
+* ``textbook_patch`` emitter: one sample of an area light (raster/lights/area.py), a
+  point at ``position`` on a surface of unit normal ``normal`` whose weight is
+  ``I max(0, cos theta) / d^2`` (``I = intensity``, theta at the patch from its normal);
+  an area light's textbook twin is one patch per sample.
+* :class:`ReferenceIntegrator`: at each camera ray, every emitter evaluated in turn (no
+  light selection, so no noise) at a fixed set of 2-D samples (one, the centre of the
+  sample space, unless asked), shadow rays optional, the ambient term ``k_a I_a`` and
+  any emission seen from the front added as constants per object, and the per-pixel
+  records as AOV channels.
 
-Both plugins are registered with :func:`register` once the variant is set.
+The plugins are registered with :func:`register` once the variant is set.
 """
 
 from __future__ import annotations
@@ -25,10 +31,12 @@ ATTENUATION_MODES = ("inverse-square", "none", "quadratic")
 
 
 def register(mi):
-    """Register the ``textbook`` BSDF and the ``textbook_point`` emitter for the current variant."""
-    bsdf_class, emitter_class = _classes(mi)
+    """Register the ``textbook`` BSDF and the ``textbook_point`` and ``textbook_patch``
+    emitters for the current variant."""
+    bsdf_class, point_class, patch_class = _classes(mi)
     mi.register_bsdf("textbook", lambda props: bsdf_class(props))
-    mi.register_emitter("textbook_point", lambda props: emitter_class(props))
+    mi.register_emitter("textbook_point", lambda props: point_class(props))
+    mi.register_emitter("textbook_patch", lambda props: patch_class(props))
 
 
 def _classes(mi):
@@ -130,6 +138,10 @@ def _classes(mi):
             a0, a1, a2 = self.coefficients
             return dr.minimum(1.0, 1.0 / (a0 + a1 * d + a2 * d * d))
 
+        def factor(self, to_light, dist):
+            """The weight over ``intensity`` towards points at ``-to_light`` (unit), ``dist`` away."""
+            return self.attenuation(dist)
+
         def sample_direction(self, it, sample, active=True):
             to_light = self.position - it.p
             dist = dr.norm(to_light)
@@ -141,7 +153,8 @@ def _classes(mi):
             ds.time = it.time
             ds.pdf = 1.0
             ds.delta = True
-            return ds, dr.select(active, mi.Spectrum(self.intensity * self.attenuation(dist)), mi.Spectrum(0.0))
+            weight = self.intensity * self.factor(ds.d, dist)
+            return ds, dr.select(active, mi.Spectrum(weight), mi.Spectrum(0.0))
 
         def pdf_direction(self, it, ds, active=True):
             return mi.Float(0.0)
@@ -162,10 +175,28 @@ def _classes(mi):
         def to_string(self):
             return f"TextbookPointLight[position={self.position}, intensity={self.intensity}, {self.mode}]"
 
-    return TextbookBSDF, TextbookPointLight
+    class TextbookPatch(TextbookPointLight):
+        """One sample of an area light: a point at ``position`` on a surface of unit
+        ``normal``, of weight ``intensity max(0, cos theta) / d^2`` (theta from the normal).
+
+        Properties: ``position`` (point), ``normal`` (vector), ``intensity`` (RGB).
+        """
+
+        def __init__(self, props):
+            TextbookPointLight.__init__(self, props)
+            self.normal = mi.Vector3f(props.get("normal"))
+
+        def factor(self, to_light, dist):
+            return dr.maximum(-dr.dot(self.normal, to_light), 0.0) / (dist * dist)
+
+        def to_string(self):
+            return f"TextbookPatch[position={self.position}, normal={self.normal}, intensity={self.intensity}]"
+
+    return TextbookBSDF, TextbookPointLight, TextbookPatch
 
 
-def reference_integrator(mi, *, eye, objects, lights, ambient, background, shadows):
+def reference_integrator(mi, *, eye, objects, lights, ambient, background, shadows, emission=None,
+                         samples=((0.5, 0.5),)):
     """The pixel-centre reference integrator (see the module docstring).
 
     Parameters
@@ -173,24 +204,34 @@ def reference_integrator(mi, *, eye, objects, lights, ambient, background, shado
     eye : (3,) camera position: ``depth`` is measured from it (Mitsuba's rays start on
         the near-clip plane).
     objects : list of shape ids, in ``scene.objects`` order (AOV ``object_id`` is the index).
-    lights : list of emitter ids, in ``scene.lights`` order (AOVs ``shadow<i>``, ``L<i>.{r,g,b}``).
+    lights : per light of ``scene.lights``, the ids of the emitters that make it (one, or
+        one per sample of an area light); AOVs ``shadow<i>``, ``L<i>``, ``S<i>``.
     ambient : (n_objects, 3) the constant term ``k_a I_a`` of each object.
     background : (3,) radiance of rays that hit nothing.
     shadows : whether the radiance channels honour the shadow rays.
+    emission : (n_objects, 3) radiance each object shows from the front of its surface
+        (by the geometric normal), or None.
+    samples : (M, 2) the 2-D samples every emitter is evaluated at, the results averaged
+        (a delta light gives the same value at each).
 
     AOV channels, in order: object_id (-1 = none), face (mesh triangle, -1 = none), depth
     (distance from the eye, 0 = none), position x y z, normal x y z (the shading normal
-    the textbook BSDF uses), then per light: shadow<i> (1 = the shadow ray is blocked) and
-    the light's contribution L<i>.r, L<i>.g, L<i>.b (never shadowed).
+    the textbook BSDF uses), then per light: shadow<i> (the fraction of the light's
+    shadow rays that are blocked: 1 or 0 for a point light), the light's contribution
+    L<i>.r, L<i>.g, L<i>.b (never shadowed) and S<i>.r, S<i>.g, S<i>.b (its shadowed
+    contribution: the samples whose shadow rays get through).
     """
     import drjit as dr
 
     wide = dr.is_array_v(mi.Float)
     eye = mi.Point3f(np.asarray(eye, dtype=np.float64))
     ambient = [mi.Color3f(a) for a in np.asarray(ambient, dtype=np.float64)]
+    emission = None if emission is None else [mi.Color3f(e) for e in np.asarray(emission, dtype=np.float64)]
     background = mi.Color3f(np.asarray(background, dtype=np.float64))
+    samples = np.asarray(samples, dtype=np.float64).reshape(-1, 2)
     object_index = {name: k for k, name in enumerate(objects)}
-    light_index = {name: k for k, name in enumerate(lights)}
+    light_index = {name: i for i, ids in enumerate(lights) for name in ids}
+    n_lights = len(lights)
 
     def same(si_shape, shape):
         if wide:
@@ -203,52 +244,80 @@ def reference_integrator(mi, *, eye, objects, lights, ambient, background, shado
 
         def aov_names(self):
             names = ["object_id", "face", "depth", "px", "py", "pz", "nx", "ny", "nz"]
-            for i in range(len(lights)):
-                names += [f"shadow{i}", f"L{i}.r", f"L{i}.g", f"L{i}.b"]
+            for i in range(n_lights):
+                names += [f"shadow{i}", f"L{i}.r", f"L{i}.g", f"L{i}.b", f"S{i}.r", f"S{i}.g", f"S{i}.b"]
             return names
 
         def sample(self, scene, sampler, ray, medium=None, active=True):
             si = scene.ray_intersect(ray, active)
             valid = active & si.is_valid()
             if not wide and not valid:           # scalar variants: one ray, and si.bsdf() needs a hit
-                miss = [-1.0, -1.0] + [0.0] * 7 + [0.0] * (4 * len(lights))
+                miss = [-1.0, -1.0] + [0.0] * 7 + [0.0] * (7 * n_lights)
                 return mi.Spectrum(background), True, miss
             object_id = mi.Float(-1.0)
             radiance = mi.Color3f(0.0)
             two_sided = mi.Bool(False)
+            facing = dr.dot(si.n, -ray.d)
+            front = facing > 0
             for shape in scene.shapes():
                 k = object_index[shape.id()]
                 hit = valid & same(si.shape, shape)
                 object_id = dr.select(hit, k, object_id)
-                radiance = dr.select(hit, ambient[k], radiance)
+                constant = ambient[k] if emission is None else ambient[k] + dr.select(front, emission[k], 0.0)
+                radiance = dr.select(hit, constant, radiance)
                 if shape.bsdf().flags() & mi.BSDFFlags.BackSide:
                     two_sided |= hit
-            behind = two_sided & (dr.dot(si.n, -ray.d) < 0)
-            normal = dr.select(behind, -si.sh_frame.n, si.sh_frame.n)
+            normal = dr.select(two_sided & (facing < 0), -si.sh_frame.n, si.sh_frame.n)
             ctx = mi.BSDFContext()
             bsdf = si.bsdf(ray)
-            per_light = [(mi.Float(0.0), mi.Color3f(0.0))] * len(lights)   # lights left out stay zero
-            for emitter in scene.emitters():
-                if emitter.id() not in light_index:
-                    continue                     # e.g. the constant environment: not a textbook light
-                ds, weight = emitter.sample_direction(si, mi.Point2f(0.5, 0.5), valid)
-                value = weight * bsdf.eval(ctx, si, si.to_local(ds.d), valid)
-                blocked = scene.ray_test(si.spawn_ray_to(ds.p), valid)
-                contribution = dr.select(valid, mi.Color3f(value), mi.Color3f(0.0))
-                radiance += dr.select(blocked, mi.Color3f(0.0), contribution) if shadows else contribution
-                per_light[light_index[emitter.id()]] = (dr.select(valid & blocked, 1.0, 0.0), contribution)
+            emitters = [(e, light_index[e.id()]) for e in scene.emitters() if e.id() in light_index]
+            count = np.bincount([i for _, i in emitters], minlength=n_lights) * len(samples)
+
+            def step(u, state):
+                """``state`` (blocked, unshadowed, shadowed per light) plus every emitter at sample ``u``."""
+                state = list(state)
+                for emitter, i in emitters:
+                    ds, weight = emitter.sample_direction(si, u, valid)
+                    value = dr.select(valid, mi.Color3f(weight * bsdf.eval(ctx, si, si.to_local(ds.d), valid)), 0.0)
+                    blocked = valid & scene.ray_test(si.spawn_ray_to(ds.p), valid)
+                    # new arrays, not +=: Dr.Jit adds in place, and the initial zeros are shared
+                    state[3 * i] = state[3 * i] + dr.select(blocked, 1.0, 0.0)
+                    state[3 * i + 1] = state[3 * i + 1] + value
+                    state[3 * i + 2] = state[3 * i + 2] + dr.select(blocked, 0.0, value)
+                return tuple(state)
+
+            state = (mi.Float(0.0), mi.Color3f(0.0), mi.Color3f(0.0)) * n_lights
+            if wide and len(samples) > 1:        # one symbolic loop over the samples
+                table = [mi.Float(samples[:, 0]), mi.Float(samples[:, 1])]
+
+                def body(j, *state):
+                    u = mi.Point2f(dr.gather(mi.Float, table[0], j), dr.gather(mi.Float, table[1], j))
+                    return (j + 1,) + step(u, state)
+
+                _, *state = dr.while_loop((mi.UInt32(0),) + state, lambda j, *state: j < len(samples), body)
+            else:
+                for u in samples:
+                    state = step(mi.Point2f(float(u[0]), float(u[1])), state)
+            per_light = []
+            for i in range(n_lights):
+                blocked, unshadowed, shadowed = state[3 * i:3 * i + 3]
+                blocked = blocked / max(count[i], 1)
+                unshadowed, shadowed = unshadowed / len(samples), shadowed / len(samples)
+                radiance = radiance + (shadowed if shadows else unshadowed)
+                per_light.append((blocked, unshadowed, shadowed))
             radiance = dr.select(valid, radiance, background)
             depth = dr.select(valid, dr.norm(si.p - eye), 0.0)
             face = dr.select(valid, mi.Float(si.prim_index), -1.0)
             p = dr.select(valid, si.p, mi.Point3f(0.0))
             normal = dr.select(valid, normal, mi.Normal3f(0.0))
             aovs = [object_id, face, depth, p.x, p.y, p.z, normal.x, normal.y, normal.z]
-            for blocked, contribution in per_light:
-                aovs += [blocked, contribution.x, contribution.y, contribution.z]
+            for blocked, unshadowed, shadowed in per_light:
+                aovs += [blocked, unshadowed.x, unshadowed.y, unshadowed.z, shadowed.x, shadowed.y, shadowed.z]
             return mi.Spectrum(radiance), mi.Bool(True), aovs
 
         def to_string(self):
-            return f"ReferenceIntegrator[{len(objects)} objects, {len(lights)} lights, shadows={shadows}]"
+            return (f"ReferenceIntegrator[{len(objects)} objects, {n_lights} lights, {len(samples)} emitter samples, "
+                    f"shadows={shadows}]")
 
     logger = mi.logger()
     level = logger.log_level()

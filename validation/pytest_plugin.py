@@ -6,9 +6,10 @@ Fixtures (session-scoped)
 mitsuba_variant : the :class:`validation.variant.Choice` in use (selecting it loads Mitsuba).
 reference_cache : the :class:`validation.cache.ReferenceCache` (``--reference-cache DIR``
     or the default folder outside the source tree).
-mitsuba_reference : ``get(scene, plugins="textbook", spp=1, shadows=False)`` returning a
-    :class:`validation.Reference`, from the cache when the scene and the settings are
-    unchanged, rendered (and stored) otherwise; ``--refresh-references`` renders every one.
+mitsuba_reference : ``get(scene, plugins="textbook", spp=1, shadows=False, emitter_samples=1,
+    seed=None)`` returning a :class:`validation.Reference`, from the cache when the scene
+    and the settings are unchanged, rendered (and stored) otherwise;
+    ``--refresh-references`` renders every one.
 
 Nothing here imports Mitsuba until a fixture is used.
 """
@@ -45,7 +46,8 @@ def reference_cache(pytestconfig):
 def mitsuba_reference(pytestconfig, reference_cache, mitsuba_variant):
     refresh = pytestconfig.getoption("--refresh-references")
 
-    def get(scene, plugins="textbook", spp=1, shadows=False):
-        return reference_cache.get(scene, plugins=plugins, spp=spp, shadows=shadows, refresh=refresh)
+    def get(scene, plugins="textbook", spp=1, shadows=False, emitter_samples=1, seed=None):
+        return reference_cache.get(scene, plugins=plugins, spp=spp, shadows=shadows, refresh=refresh,
+                                   emitter_samples=emitter_samples, seed=seed)
 
     return get

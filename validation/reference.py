@@ -8,6 +8,13 @@ at the visible points (``spawn_ray_to``), and radiance with or without those sha
 A k x k supersampled radiance (``spp = k*k``) is a second render; the records always
 come from the 1-spp one.
 
+Each emitter is evaluated at the centre of its 2-D sample space, which is exact for
+delta lights and for the textbook twin of an area light (one delta emitter per
+sample). Mitsuba's own ``area`` emitter needs many samples: ``emitter_samples = k``
+evaluates every emitter on a k x k grid of its sample space at every pixel centre, the
+cell centres or, with ``seed``, one uniform random point per cell (stratified Monte
+Carlo, whose noise shows between seeds).
+
 :func:`direct` renders with Mitsuba's own ``direct`` integrator, one light at a time
 (with several lights it would pick one at random per sample), and sums: the
 independent check that the plugins under Mitsuba's integrator give the same numbers.
@@ -19,9 +26,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from raster import Scene, SceneError
+from raster import Scene, SceneError, validate
 
-from .translate import PLUGIN_SETS, check_spp, light_key, to_mitsuba
+from .translate import PLUGIN_SETS, check_spp, light_emitters, to_mitsuba
 
 
 @dataclass
@@ -30,14 +37,15 @@ class Reference:
 
     rgb : (H, W, 3) radiance, shadowed or not as asked (``settings["shadows"]``).
     unshadowed : (H, W, 3) the local model with no shadow rays (the raster's model today).
-    shadowed : (H, W, 3) the same with every light's shadow ray honoured.
+    shadowed : (H, W, 3) the same with every light's shadow rays honoured.
     lights : (H, W, L, 3) each light's contribution, unshadowed, without the ambient term.
     object_id : (H, W) int32 index into ``scene.objects``, -1 = background.
     face : (H, W) int32 triangle index in the object's mesh, -1 = background.
     depth : (H, W) distance from the eye to the visible point, inf = background.
     position, normal : (H, W, 3) the visible point and the shading normal used (0 = none).
-    shadow : (H, W, L) 1 where light i's shadow ray from the visible point is blocked.
-    settings : what made it (plugins, spp, shadows, variant).
+    shadow : (H, W, L) the fraction of light i's shadow rays from the visible point that
+        are blocked (0 or 1 for a point light).
+    settings : what made it (plugins, spp, shadows, emitter samples, seed, variant).
     """
 
     rgb: np.ndarray
@@ -66,57 +74,74 @@ def _check(scene, plugins):
         raise SceneError(f"reference plugins: expected one of {', '.join(PLUGIN_SETS)}, got {plugins!r}")
 
 
-def settings(plugins="textbook", spp=1, shadows=False) -> dict:
+def settings(plugins="textbook", spp=1, shadows=False, emitter_samples=1, seed=None) -> dict:
     """The reference settings as a dictionary (part of the cache key, with the variant)."""
     from .variant import chosen
 
-    return {"plugins": plugins, "spp": check_spp(spp), "shadows": bool(shadows), "variant": chosen().variant}
+    return {"plugins": plugins, "spp": check_spp(spp), "shadows": bool(shadows),
+            "emitter_samples": validate.number(emitter_samples, "reference emitter_samples", low=1, integer=True),
+            "seed": None if seed is None else validate.number(seed, "reference seed", low=0, integer=True),
+            "variant": chosen().variant}
 
 
-def _render(mi, scene, plugins, spp, shadows):
+def emitter_grid(k: int, seed=None) -> np.ndarray:
+    """(k*k, 2) points of a k x k grid over the unit square: the cell centres, or with
+    ``seed`` one uniform random point in each cell."""
+    cells = np.stack(np.meshgrid(np.arange(k), np.arange(k), indexing="ij"), axis=-1).reshape(-1, 2)
+    offset = 0.5 if seed is None else np.random.default_rng(seed).random(cells.shape)
+    return (cells + offset) / k
+
+
+def _render(mi, scene, plugins, spp, shadows, samples):
     """One render with the reference integrator: (H, W, channels) float64."""
     from .plugins import reference_integrator
 
     mi_scene = mi.load_dict(to_mitsuba(scene, plugins=plugins, spp=spp))
-    ambient = scene.materials["ka"] * scene.ambient
+    m = scene.materials
+    emitters = [list(light_emitters(scene, i, plugins)) for i in range(len(scene.lights))]
     integrator = reference_integrator(mi, eye=scene.camera.eye, objects=[o.name for o in scene.objects],
-                                      lights=[light_key(i) for i in range(len(scene.lights))], ambient=ambient,
-                                      background=scene.background, shadows=shadows)
+                                      lights=emitters, ambient=m["ka"] * scene.ambient, background=scene.background,
+                                      shadows=shadows, emission=m["emission"] if m["emission"].any() else None,
+                                      samples=samples)
     image = np.array(mi.render(mi_scene, integrator=integrator, spp=spp), dtype=np.float64)
-    expected = 3 + 9 + 4 * len(scene.lights)
+    expected = 3 + 9 + 7 * len(scene.lights)
     if image.shape[-1] != expected:
         raise RuntimeError(f"reference render: expected {expected} channels, got {image.shape[-1]}")
     return image
 
 
-def reference(scene: Scene, plugins: str = "textbook", spp: int = 1, shadows: bool = False) -> Reference:
+def reference(scene: Scene, plugins: str = "textbook", spp: int = 1, shadows: bool = False,
+              emitter_samples: int = 1, seed: int | None = None) -> Reference:
     """Render the Mitsuba reference of ``scene``.
 
     Parameters
     ----------
     plugins : ``"textbook"`` (exact twin of the raster's local model) or ``"physical"``
-        (Mitsuba's ``diffuse``/``point``/``directional``; point lights without a physical
-        twin contribute nothing, see :func:`validation.translate.physical_gaps`).
+        (Mitsuba's ``diffuse``/``point``/``directional``/``area``; point lights without a
+        physical twin contribute nothing, see :func:`validation.translate.physical_gaps`).
     spp : k*k samples per pixel for the radiance (records are always at the pixel centres).
     shadows : whether ``rgb`` honours the shadow rays (``shadowed``) or not (``unshadowed``).
+    emitter_samples, seed : every emitter evaluated on a k x k grid of its sample space,
+        jittered with ``seed`` (see the module docstring); 1 = once, at the centre.
     """
     from .variant import mitsuba
 
     _check(scene, plugins)
-    config = settings(plugins, spp, shadows)
+    config = settings(plugins, spp, shadows, emitter_samples, seed)
+    samples = emitter_grid(config["emitter_samples"], config["seed"])
     mi = mitsuba()
-    image = _render(mi, scene, plugins, 1, False)
+    image = _render(mi, scene, plugins, 1, False, samples)
     n = len(scene.lights)
-    per_light = image[..., 12:].reshape(image.shape[:2] + (n, 4)) if n else np.zeros(image.shape[:2] + (0, 4))
+    per_light = image[..., 12:].reshape(image.shape[:2] + (n, 7))
     covered = image[..., 3] >= 0
     shadow = per_light[..., 0]
-    lights = per_light[..., 1:]
+    lights = per_light[..., 1:4]
     unshadowed = image[..., :3]
-    shadowed = unshadowed - np.sum(shadow[..., None] * lights, axis=2)
+    shadowed = unshadowed - np.sum(lights - per_light[..., 4:], axis=2)
     if spp > 1:
         # The supersampled unshadowed radiance; the shadowed one follows from a second pass.
-        unshadowed = _render(mi, scene, plugins, spp, False)[..., :3]
-        shadowed = _render(mi, scene, plugins, spp, True)[..., :3]
+        unshadowed = _render(mi, scene, plugins, spp, False, samples)[..., :3]
+        shadowed = _render(mi, scene, plugins, spp, True, samples)[..., :3]
     depth = np.where(covered, image[..., 5], np.inf)
     return Reference(rgb=shadowed if shadows else unshadowed, unshadowed=unshadowed, shadowed=shadowed,
                      lights=lights, object_id=np.rint(image[..., 3]).astype(np.int32),
@@ -126,7 +151,10 @@ def reference(scene: Scene, plugins: str = "textbook", spp: int = 1, shadows: bo
 
 def direct(scene: Scene, plugins: str = "textbook", spp: int = 1) -> np.ndarray:
     """Direct lighting (H, W, 3) by Mitsuba's ``direct`` integrator, shadows included,
-    without the ambient term: one render per light, summed."""
+    without the ambient term: one render per light, summed. A light of several emitters
+    (an area light's textbook twin) is sampled one emitter at random per pixel sample, and
+    an ``area`` emitter by Mitsuba's own light sampling, so those are noisy; Mitsuba adds
+    an ``area`` emitter's radiance where the camera sees it."""
     from .variant import mitsuba
 
     _check(scene, plugins)
@@ -137,7 +165,7 @@ def direct(scene: Scene, plugins: str = "textbook", spp: int = 1) -> np.ndarray:
     for i in range(len(scene.lights)):
         d = to_mitsuba(scene, plugins=plugins, spp=spp, lights=[i])
         d.pop("ambient", None)
-        if light_key(i) in d:
+        if light_emitters(scene, i, plugins):
             total += np.array(mi.render(mi.load_dict(d), spp=spp), dtype=np.float64)[..., :3]
     return total
 

@@ -17,6 +17,11 @@
   radiance ``I_a``. Point lights with no physical twin (attenuation other than
   inverse-square) are left out; :func:`physical_gaps` names them. With
   ``transparency=True`` materials with ``k_t > 0`` are wrapped in ``mask``.
+* Lights come from ``light.twin(plugins)``, one emitter or several (an area light's
+  textbook twin is one ``textbook_patch`` per sample), keyed by :func:`light_emitters`.
+  Mitsuba's ``area`` emitter (an area light's physical twin) lives on a shape: it is given
+  to the shape of the light's drawn surface (the object whose ``emits_for`` is the
+  light), so that shape is both what the camera sees and what emits.
 """
 
 from __future__ import annotations
@@ -34,6 +39,17 @@ FAR_CLIP = 1e7
 def light_key(i: int) -> str:
     """Dictionary key (and emitter id) of light ``i``."""
     return f"light {i}"
+
+
+def light_emitters(scene: Scene, i: int, plugins: str) -> dict[str, dict]:
+    """Light ``i``'s twin as {emitter id: emitter dictionary}: ``light i`` for one emitter,
+    ``light i sample j`` for the j-th of several; empty where it has no twin."""
+    twin = scene.lights[i].twin(plugins)
+    if twin is None:
+        return {}
+    if isinstance(twin, dict):
+        return {light_key(i): twin}
+    return {f"{light_key(i)} sample {j}": emitter for j, emitter in enumerate(twin)}
 
 
 def physical_gaps(scene: Scene) -> dict[int, str]:
@@ -55,7 +71,8 @@ def to_mitsuba(scene: Scene, plugins: str = "textbook", spp: int = 1, lights=Non
     Parameters
     ----------
     plugins : ``"textbook"`` (the Python plugins that reproduce the raster's local model)
-        or ``"physical"`` (Mitsuba's own ``diffuse``, ``point``, ``directional``, ``constant``).
+        or ``"physical"`` (Mitsuba's own ``diffuse``, ``point``, ``directional``, ``area``,
+        ``constant``).
     spp : samples per pixel, k*k for a k x k supersampled reference.
     lights : indices of the lights to include (default: all).
     transparency : wrap the BSDF of every material with ``k_t > 0`` in ``mask`` of opacity
@@ -96,17 +113,24 @@ def to_mitsuba(scene: Scene, plugins: str = "textbook", spp: int = 1, lights=Non
         },
         "integrator": {"type": "direct", "emitter_samples": 1, "bsdf_samples": 0},
     }
-    reserved = set(result) | {light_key(i) for i in range(len(scene.lights))} | {"ambient"}
-    for obj in scene.objects:
+    emitters, carried = {}, {}
+    for i in chosen:
+        for key, emitter in light_emitters(scene, i, plugins).items():
+            if emitter["type"] != "area":
+                emitters[key] = emitter
+                continue
+            surface = [k for k, obj in enumerate(scene.objects) if obj.emits_for == i]
+            if not surface:
+                raise SceneError(f"to_mitsuba: light {i}'s twin is an area emitter, but the light has no surface")
+            carried[surface[0]] = {**emitter, "id": key}
+    reserved = set(result) | {light_key(i) for i in range(len(scene.lights))} | set(emitters) | {"ambient"}
+    for k, obj in enumerate(scene.objects):
         if obj.name in reserved:
             raise SceneError(f"to_mitsuba: object name {obj.name!r} is reserved in the Mitsuba scene dictionary")
-        result[obj.name] = _mesh(mi, obj, _bsdf(mi, obj, plugins, transparency))
+        result[obj.name] = _mesh(mi, obj, _bsdf(mi, obj, plugins, transparency), carried.get(k))
     if transparency and is_transparent(scene):
         result["integrator"] = {"type": "volpath", "max_depth": 2}
-    for i in chosen:
-        emitter = scene.lights[i].twin(plugins)
-        if emitter is not None:
-            result[light_key(i)] = emitter
+    result.update(emitters)
     if plugins == "physical" and np.any(scene.ambient > 0):
         result["ambient"] = {"type": "constant", "radiance": {"type": "rgb", "value": scene.ambient.tolist()}}
     return result
@@ -126,12 +150,14 @@ def _bsdf(mi, obj, plugins, transparency):
     return mi.load_dict(bsdf)
 
 
-def _mesh(mi, obj, bsdf):
+def _mesh(mi, obj, bsdf, emitter=None):
     mesh = obj.mesh
     smooth = not mesh.is_faceted
     props = mi.Properties()
     props.set_id(obj.name)
     props["bsdf"] = bsdf
+    if emitter is not None:
+        props["emitter"] = mi.load_dict(emitter)
     shape = mi.Mesh(obj.name, len(mesh.vertices), len(mesh.faces), props=props, has_vertex_normals=smooth)
     params = mi.traverse(shape)
     params["vertex_positions"] = np.ravel(mesh.vertices).astype(np.float32)

@@ -8,6 +8,7 @@ the validation package read it, so a new light type is one module and one
 from __future__ import annotations
 
 from ..errors import SceneError
+from .area import AreaLight
 from .attenuation import Attenuation
 from .base import Light, LightSamples
 from .directional import DirectionalLight
@@ -29,8 +30,8 @@ def unregister(kind: str) -> None:
     LIGHT_TYPES.pop(kind, None)
 
 
-for _cls in (PointLight, DirectionalLight):
+for _cls in (PointLight, DirectionalLight, AreaLight):
     register(_cls)
 
-__all__ = ["Attenuation", "DirectionalLight", "LIGHT_TYPES", "Light", "LightSamples", "PointLight", "register",
-           "unregister"]
+__all__ = ["AreaLight", "Attenuation", "DirectionalLight", "LIGHT_TYPES", "Light", "LightSamples", "PointLight",
+           "register", "unregister"]

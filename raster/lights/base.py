@@ -13,16 +13,20 @@ a light.
 
 A light type is one class that sets :attr:`Light.kind` (its scene-file ``type``) and
 :attr:`Light.keys` (the keys of its ``[[light]]`` table), takes those keys as keyword
-arguments, implements :meth:`Light.samples`, :meth:`Light.twin` and :meth:`Light.digest`,
-and is registered with :func:`raster.lights.register`.
+arguments, implements :meth:`Light.samples`, :meth:`Light.twin` and :meth:`Light.digest`
+(and :meth:`Light.surface` if the light can be seen), and is registered with
+:func:`raster.lights.register`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from ..mesh import Mesh
 
 
 @dataclass
@@ -67,17 +71,29 @@ class Light:
         """The light's samples at world points (n, 3)."""
         raise NotImplementedError
 
-    def twin(self, plugins: str) -> dict | None:
-        """The Mitsuba emitter dictionary that reproduces this light.
+    def surface(self) -> Mesh | None:
+        """The light's own visible surface, or None for a light one cannot see.
+
+        The scene draws it as an object named after the light (``Object.emits_for`` is the
+        light's index) that shows the radiance ``intensity`` from its front side and black
+        from behind, and lights nothing itself.
+        """
+        return None
+
+    def twin(self, plugins: str) -> dict | list[dict] | None:
+        """The Mitsuba emitter dictionary that reproduces this light, or a list of them
+        that together are the light (one per sample of an area light).
 
         ``plugins="textbook"``: the exact twin (a Python plugin of ``validation`` where
         Mitsuba has none); ``"physical"``: Mitsuba's own emitter, or None where the model
-        has no physical twin (:meth:`physical_gap` says why).
+        has none. Mitsuba's ``area`` emitter lives on a shape: it is given to the shape of
+        the light's :meth:`surface`.
         """
         raise NotImplementedError
 
     def physical_gap(self) -> str | None:
-        """Why the light has no physical twin, or None when it has one."""
+        """Why Mitsuba's own emitter (``twin("physical")``) does not reproduce this light
+        exactly, or None when it does."""
         return None
 
     def digest(self) -> tuple:

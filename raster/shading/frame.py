@@ -22,6 +22,7 @@ class Frame:
         self.lights = scene.lights
         m = scene.materials
         self.ka_ia = (m["ka"] * scene.ambient).astype(np.float32)
+        self.emission = m["emission"].astype(np.float32) if m["emission"].any() else None
         self.kd, self.ks = m["kd"].astype(np.float32), m["ks"].astype(np.float32)
         self.ns, self.phong = m["ns"].astype(np.float32), m["phong"]
         self.eye = scene.camera.eye
@@ -32,6 +33,14 @@ class Frame:
         for frags in {id(f): f for f in (self.fragments, self.fragments.centres)}.values():
             used[self.geometry.source[frags.triangle]] = True
         return used
+
+    def constant(self, pts) -> np.ndarray:
+        """(n, 3) the term that no light varies: ``k_a I_a``, plus the material's emission
+        where the point is seen from the front of its surface."""
+        term = self.ka_ia[pts.object]
+        if self.emission is not None:
+            term = term + np.where(self.geometry.backfacing[pts.source, None], 0, self.emission[pts.object])
+        return term
 
     def pixel_shadows(self, i, points32, pts, normal, samples=None):
         """Light ``i``'s blocked fractions (S, n) at a block's points, or None where nothing is blocked.

@@ -31,8 +31,9 @@ from .illumination import light_terms
 @dataclass
 class Shaded:
     """The shading of n points: ``normal`` (n, 3) the shading normal, ``ambient`` (n, 3)
-    k_a I_a, and per light ``a``, ``b`` (L, n), the diffuse and specular scalars with
-    shadows applied, and ``blocked`` (L, n), the blocked share of each light."""
+    k_a I_a plus any emission seen (``Frame.constant``), and per light ``a``, ``b`` (L, n),
+    the diffuse and specular scalars with shadows applied, and ``blocked`` (L, n), the
+    blocked share of each light."""
 
     normal: np.ndarray
     ambient: np.ndarray
@@ -48,7 +49,7 @@ class _Mode:
         self.frame = frame
 
     def _shaded(self, pts, normal, a, b, blocked) -> Shaded:
-        return Shaded(normal=normal, ambient=self.frame.ka_ia[pts.object], a=a, b=b, blocked=blocked)
+        return Shaded(normal=normal, ambient=self.frame.constant(pts), a=a, b=b, blocked=blocked)
 
     def _apply_pixel_shadows(self, pts, normal, a, b):
         """Scale each light's ``a``, ``b`` by the points' own unblocked share; returns the blocked share."""
