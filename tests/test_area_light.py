@@ -74,6 +74,19 @@ def test_n_sample_sum_equals_its_closed_form_at_points():
     assert np.allclose(single.scale, s.scale, rtol=1e-5, atol=0)
 
 
+def test_points_in_the_lamps_plane_get_nothing_even_at_a_sample():
+    light = raster.AreaLight(LAMP, radiance=3.0, samples=1)          # its one sample at (0, 1, 0)
+    with np.errstate(all="raise"):
+        s = light.samples(np.array([[0.0, 1.0, 0.0], [0.3, 1.0, 0.2]], dtype=np.float32))
+    assert np.array_equal(s.scale, [[0.0, 0.0]]) and np.array_equal(s.distance[0, 0], 0.0)
+    # The camera looks straight up at that sample: the centre pixel's point is the sample.
+    camera = raster.Camera(eye=(0, 0, 0), target=(0, 1, 0), up=(0, 0, -1), fov=60, size=(5, 5))
+    scene = raster.Scene(camera, [], [light])                        # the drawn lamp alone
+    for shading in ("flat", "gouraud", "phong"):
+        img = raster.render(scene, shading=shading)
+        assert img.object_id[2, 2] == 0 and np.array_equal(img.rgb[2, 2], [3, 3, 3]) and np.isfinite(img.rgb).all()
+
+
 def test_n_sample_estimate_converges_to_lamberts_formula():
     x = np.array([[0.3, 0.0, -0.2], [1.2, 0.0, 0.4]])
     exact = lambert_irradiance(LAMP, (1.0, 1.0, 1.0), x, np.array([0.0, 1.0, 0.0]))
@@ -178,17 +191,18 @@ def _convergence(mitsuba_reference, sizes, emitter_samples, size):
                               seed=seed) for seed in (1, 2)]
     floor = (refs[0].object_id == 0) & ~near_edges(refs[0].object_id)
     noise = np.mean(relative_error(refs[0].lights[:, :, 0], refs[1].lights[:, :, 0])[floor]) / np.sqrt(2)
-    errors = {}
+    errors, worst = {}, {}
     for n in sizes:
         img = raster.render(_room(n, size, point_light=False), per_light=True)
-        errors[n] = np.mean(relative_error(img.per_light[:, :, 0], refs[0].lights[:, :, 0])[floor])
+        error = relative_error(img.per_light[:, :, 0], refs[0].lights[:, :, 0])[floor]
+        errors[n], worst[n] = np.mean(error), np.max(error)
     exact = lambert_irradiance(LAMP, (4.0, 3.5, 3.0), refs[0].position[floor], np.array([0.0, 1.0, 0.0]))
     bias = np.mean(relative_error(refs[0].lights[:, :, 0][floor], np.array([0.6, 0.5, 0.4]) / np.pi * exact))
     print(f"Mitsuba area emitter, {emitter_samples}^2 stratified samples per pixel centre: noise {noise:.2e} "
           f"(seed 1 vs 2), against Lambert's formula {bias:.2e}")
-    print("  n   N    mean relative error")
+    print(f"  n   N   relative error on {floor.sum()} floor pixels: mean, max")
     for n, e in errors.items():
-        print(f"{n:3d} {n * n:4d}    {e:.3e}")
+        print(f"{n:3d} {n * n:4d}   {e:.3e}  {worst[n]:.3e}")
     return errors, noise
 
 

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .translate import twin_emitters
+
 EDGE_TIE_PIXELS = 1e-3
 LIT_COSINE = 1e-4
 DEPTH_TIE = 1e-5          # relative depth difference below which two surfaces are a tie
@@ -259,12 +261,11 @@ def closed_form(scene, light, material, plane_point, plane_normal, two_sided, xs
 
     Each pixel ray meets the plane at ``p``; with ``N`` the plane's normal (turned to
     the eye if the surface is two-sided), ``V`` towards the eye, and for each emitter of
-    the light's textbook twin (:func:`twin_emitters`) ``L`` towards it and ``s`` its
-    arriving intensity (:func:`emitter_scale`): the sum of
-    ``s [k_d N.L + k_s spec]`` over the emitters where ``N.L > 0``, ``spec`` Blinn
-    ``(N.H)^ns`` or Phong ``(V.R)^ns``. Also returns the distance to the light's centre
-    (the mean of its emitters' positions; inf at infinity) and the angle of incidence
-    from it (degrees).
+    the light's textbook twin ``L`` towards it and ``s`` its arriving intensity
+    (:func:`emitter_scale`): the sum of ``s [k_d N.L + k_s spec]`` over the emitters
+    where ``N.L > 0``, ``spec`` Blinn ``(N.H)^ns`` or Phong ``(V.R)^ns``. Also returns
+    the distance to the light's centre (the mean of its emitters' positions; inf at
+    infinity) and the angle of incidence from it (degrees).
     """
     cam = scene.camera
     rays = pixel_rays(cam, xs + 0.5, ys + 0.5)
@@ -275,7 +276,7 @@ def closed_form(scene, light, material, plane_point, plane_normal, two_sided, xs
         n[np.sum(n * (cam.eye - p), axis=1) < 0] *= -1
     v = -rays
     value = np.zeros((len(p), 3))
-    for emitter in twin_emitters(light):
+    for emitter in twin_emitters(light, "textbook"):
         to_light, scale = emitter_scale(emitter, p)
         n_dot_l = np.sum(n * to_light, axis=1)
         if material.specular == "phong":
@@ -288,7 +289,7 @@ def closed_form(scene, light, material, plane_point, plane_normal, two_sided, xs
         value += np.where((n_dot_l > 0)[:, None], term, 0.0)
     centre = light_centre(light)
     if centre is None:
-        to_centre, dist = emitter_scale(twin_emitters(light)[0], p)[0], np.full(len(p), np.inf)
+        to_centre, dist = emitter_scale(twin_emitters(light, "textbook")[0], p)[0], np.full(len(p), np.inf)
     else:
         to_centre = centre - p
         dist = np.linalg.norm(to_centre, axis=1)
@@ -297,17 +298,11 @@ def closed_form(scene, light, material, plane_point, plane_normal, two_sided, xs
     return value, dist, angle
 
 
-def twin_emitters(light) -> list[dict]:
-    """The emitter dictionaries of the light's textbook twin (one, or one per sample)."""
-    twin = light.twin("textbook")
-    return [twin] if isinstance(twin, dict) else list(twin)
-
-
 def light_centre(light):
     """(3,) the mean position of the light's textbook emitters, or None for a light at infinity."""
     if light.at_infinity:
         return None
-    return np.mean([emitter["position"] for emitter in twin_emitters(light)], axis=0)
+    return np.mean([emitter["position"] for emitter in twin_emitters(light, "textbook")], axis=0)
 
 
 def emitter_scale(emitter, p) -> tuple[np.ndarray, np.ndarray]:

@@ -270,6 +270,7 @@ def reference_integrator(mi, *, eye, objects, lights, ambient, background, shado
             normal = dr.select(two_sided & (facing < 0), -si.sh_frame.n, si.sh_frame.n)
             ctx = mi.BSDFContext()
             bsdf = si.bsdf(ray)
+            # (emitters of no scene light, such as the constant environment, are left out)
             emitters = [(e, light_index[e.id()]) for e in scene.emitters() if e.id() in light_index]
             count = np.bincount([i for _, i in emitters], minlength=n_lights) * len(samples)
 

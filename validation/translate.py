@@ -41,15 +41,19 @@ def light_key(i: int) -> str:
     return f"light {i}"
 
 
+def twin_emitters(light, plugins: str) -> list[dict]:
+    """The emitter dictionaries of ``light.twin(plugins)``: none, one, or one per sample."""
+    twin = light.twin(plugins)
+    return [] if twin is None else [twin] if isinstance(twin, dict) else list(twin)
+
+
 def light_emitters(scene: Scene, i: int, plugins: str) -> dict[str, dict]:
     """Light ``i``'s twin as {emitter id: emitter dictionary}: ``light i`` for one emitter,
     ``light i sample j`` for the j-th of several; empty where it has no twin."""
-    twin = scene.lights[i].twin(plugins)
-    if twin is None:
-        return {}
-    if isinstance(twin, dict):
-        return {light_key(i): twin}
-    return {f"{light_key(i)} sample {j}": emitter for j, emitter in enumerate(twin)}
+    emitters = twin_emitters(scene.lights[i], plugins)
+    if len(emitters) == 1:
+        return {light_key(i): emitters[0]}
+    return {f"{light_key(i)} sample {j}": emitter for j, emitter in enumerate(emitters)}
 
 
 def physical_gaps(scene: Scene) -> dict[int, str]:

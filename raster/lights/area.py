@@ -29,7 +29,6 @@ from .. import validate
 from ..arrays import unit_and_length
 from ..errors import SceneError
 from ..mesh import Mesh, polygon
-from .attenuation import Attenuation
 from .base import Light, LightSamples, rgb
 
 #: Vertices may miss a parallelogram (``v0 + v2 = v1 + v3``) by this fraction of its size.
@@ -56,7 +55,6 @@ class AreaLight(Light):
         a, b = np.meshgrid(centres, centres, indexing="ij")
         #: (N, 3) the sample points p_j, j = a n + b.
         self.points = v0 + a.reshape(-1, 1) * e1 + b.reshape(-1, 1) * e2
-        self.falloff = Attenuation()
         for array in (self.vertices, self.intensity, self.normal, self.points):
             array.setflags(write=False)
 
@@ -69,11 +67,12 @@ class AreaLight(Light):
         dtype = points.dtype
         origin = self.points.astype(dtype)
         direction, distance = unit_and_length(origin[:, None, :] - points[None])
-        # Every p_j lies in the light's plane, so cos theta_j = h / d_j with h the point's
-        # height above that plane (negative behind it).
+        # Every p_j lies in the light's plane, so cos theta_j / d_j^2 = h / d_j^3 with h the
+        # point's height above that plane; a point in the plane (h = 0, even at a sample
+        # point, d = 0) or behind it gets nothing.
         height = np.maximum((points - self.vertices[0].astype(dtype)) @ self.normal.astype(dtype), 0)
-        scale = height * dtype.type(self.area / (len(origin) * np.pi)) / np.maximum(distance, np.finfo(dtype).tiny)
-        scale *= self.falloff(distance)
+        d = np.where(distance > 0, distance, 1)
+        scale = (height * dtype.type(self.area / (len(origin) * np.pi))) / (d * d * d)
         return LightSamples(direction, distance, scale, self.intensity, origin[:, None, :])
 
     def surface(self) -> Mesh:
