@@ -6,9 +6,10 @@ Fixtures (session-scoped)
 mitsuba_variant : the :class:`validation.variant.Choice` in use (selecting it loads Mitsuba).
 reference_cache : the :class:`validation.cache.ReferenceCache` (``--reference-cache DIR``
     or the default folder outside the source tree).
-mitsuba_reference : ``get(scene, plugins="textbook", spp=1, shadows=False)`` returning a
-    :class:`validation.Reference`, from the cache when the scene and the settings are
-    unchanged, rendered (and stored) otherwise; ``--refresh-references`` renders every one.
+mitsuba_reference : ``get(scene, plugins="textbook", spp=1, shadows=False, emitter_samples=1,
+    seed=None)`` returning a :class:`validation.Reference`, from the cache when the scene
+    and the settings are unchanged, rendered (and stored) otherwise;
+    ``--refresh-references`` renders every one.
 assert_matches_mitsuba : ``check(scene, raster_scene=None, thresholds=None, **render_options)``,
     :func:`validation.assert_matches_mitsuba` with references from that cache and the
     report of a failure written under pytest's temporary folder.
@@ -47,8 +48,9 @@ def reference_cache(pytestconfig):
 
 @pytest.fixture(scope="session")
 def mitsuba_reference(reference_cache, mitsuba_variant):
-    def get(scene, plugins="textbook", spp=1, shadows=False):
-        return reference_cache.get(scene, plugins=plugins, spp=spp, shadows=shadows)
+    def get(scene, plugins="textbook", spp=1, shadows=False, emitter_samples=1, seed=None):
+        return reference_cache.get(scene, plugins=plugins, spp=spp, shadows=shadows,
+                                   emitter_samples=emitter_samples, seed=seed)
 
     return get
 

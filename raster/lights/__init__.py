@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from ..errors import SceneError
 from ..registry import Registry
+from .area import AreaLight
 from .attenuation import Attenuation
 from .base import Light, LightSamples
 from .directional import DirectionalLight
@@ -24,8 +25,8 @@ def _check(cls):
 LIGHT_TYPES = Registry("light type", key=lambda cls: cls.kind, check=_check)
 register, unregister = LIGHT_TYPES.register, LIGHT_TYPES.unregister
 
-for _cls in (PointLight, DirectionalLight, SpotLight):
+for _cls in (PointLight, DirectionalLight, SpotLight, AreaLight):
     register(_cls)
 
-__all__ = ["Attenuation", "DirectionalLight", "LIGHT_TYPES", "Light", "LightSamples", "PointLight", "SpotLight",
-           "register", "unregister"]
+__all__ = ["AreaLight", "Attenuation", "DirectionalLight", "LIGHT_TYPES", "Light", "LightSamples", "PointLight",
+           "SpotLight", "register", "unregister"]
