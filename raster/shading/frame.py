@@ -21,12 +21,11 @@ class Frame:
         self.scene, self.geometry, self.fragments, self.shadows = scene, geometry, fragments, shadows
         self.lights = scene.lights
         m = scene.materials
-        self.ka_ia = (m["ka"] * scene.ambient).astype(np.float32)
-        self.emission = m["emission"].astype(np.float32) if m["emission"].any() else None
-        self.kd, self.ks = m["kd"].astype(np.float32), m["ks"].astype(np.float32)
-        # the same, each colour component stored apart: (3, objects)
-        self.ka_ia_planar, self.kd_planar, self.ks_planar = (np.ascontiguousarray(t.T) for t in
-                                                              (self.ka_ia, self.kd, self.ks))
+        # (3, objects) float32, each colour component stored apart
+        self.ka_ia_planar, self.kd_planar, self.ks_planar, emission = (
+            np.ascontiguousarray(t.T, dtype=np.float32) for t in (m["ka"] * scene.ambient, m["kd"], m["ks"],
+                                                                  m["emission"]))
+        self.emission_planar = emission if emission.any() else None
         self.ns, self.phong = m["ns"].astype(np.float32), m["phong"]
         self.eye = scene.camera.eye
 
@@ -40,10 +39,11 @@ class Frame:
     def constant(self, pts) -> np.ndarray:
         """(n, 3) the term that no light varies: ``k_a I_a``, plus the material's emission
         where the point is seen from the front of its surface."""
-        term = self.ka_ia[pts.object]
-        if self.emission is not None:
-            term = term + np.where(self.geometry.backfacing[pts.source, None], 0, self.emission[pts.object])
-        return term
+        term = np.take(self.ka_ia_planar, pts.object, axis=1)
+        if self.emission_planar is not None:
+            front = ~np.take(self.geometry.backfacing, pts.source)
+            term += np.take(self.emission_planar, pts.object, axis=1) * front
+        return term.T
 
     def pixel_shadows(self, i, points32, pts, normal, samples=None):
         """Light ``i``'s blocked fractions (S, n) at a block's points, or None where nothing is blocked.
