@@ -97,3 +97,13 @@ def test_background_pixels_get_the_background(mode):
     img = raster.render(scene, shading=mode)
     assert np.allclose(img.rgb[img.object_id < 0], [0.1, 0.2, 0.3])
     assert np.all(np.isfinite(img.rgb))
+
+
+@pytest.mark.parametrize("mode", ["flat", "gouraud", "phong"])
+def test_a_scene_without_lights_shows_only_the_ambient_term(mode):
+    scene = raster.load_scene("scenes/spheres.toml").with_size((32, 24))
+    dark = scene.replace(lights=[])
+    img = raster.render(dark, shading=mode)
+    seen = img.object_id >= 0
+    ka = np.array([o.material.ka for o in scene.objects])[img.object_id[seen]]
+    assert np.allclose(img.rgb[seen], ka * scene.ambient, rtol=1e-6) and img.shadow.shape == (24, 32, 0)
