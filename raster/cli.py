@@ -45,19 +45,28 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--preview", metavar="PNG", help="also write an sRGB PNG preview")
     render.add_argument("--exposure", type=float, default=0.0, help="preview exposure in stops (default 0)")
 
-    bench = sub.add_parser("bench", help="time Z-buffer visibility on the standard workloads",
-                           description="Benchmark Z-buffer visibility on workloads W1-W4 (median of "
-                           "repeats after a warm-up) and, where moderngl with EGL is installed, OpenGL on "
+    bench = sub.add_parser("bench", help="time Z-buffer visibility, or whole frames, against OpenGL",
+                           description="Benchmark Z-buffer visibility on workloads W1-W4 or, with --frame, whole "
+                           "raster.render frames in each shading mode on the lit workloads W1-lit and W2-lit "
+                           "(median of repeats after a warm-up) and, where moderngl with EGL is installed, OpenGL on "
                            "llvmpipe with one thread in the same run, printing the ratio.")
-    bench.add_argument("--workloads", default="W1,W2,W3,W4", help="comma-separated subset of W1,W2,W3,W4")
+    bench.add_argument("--frame", action="store_true",
+                       help="time whole lit frames (raster.render against the same model in GLSL), with the "
+                       "raster's peak memory per frame and its frame-time exponent in the pixel count")
+    bench.add_argument("--workloads", help="comma-separated subset of W1,W2,W3,W4 (default all); with --frame of "
+                       "W1-lit,W2-lit (default both)")
+    bench.add_argument("--shading", help="with --frame: comma-separated subset of flat,gouraud,phong (default all)")
+    bench.add_argument("--no-exponent", action="store_true",
+                       help="with --frame: skip the frame-time exponent (W1-lit, Phong, 256x256 to 2048x2048)")
     bench.add_argument("--repeats", type=int, default=11,
                        help="timed runs per workload and side, NumPy and OpenGL interleaved (default 11)")
     bench.add_argument("--methods", default="zbuffer",
-                       help="comma-separated hidden-surface methods to time against the Z-buffer")
+                       help="comma-separated hidden-surface methods to time against the Z-buffer (not with --frame)")
     bench.add_argument("--no-gl", action="store_true", help="skip the OpenGL (llvmpipe) peer")
     bench.add_argument("--json", metavar="PATH", help="also write the results as JSON (written atomically)")
     bench.add_argument("--scale", type=float, default=1.0,
-                       help="image sizes times this, in (0, 1] (W3's triangle count by its square); default 1")
+                       help="image sizes times this, in (0, 1] (W3's triangle count by its square, the sphere's "
+                       "segments by it); default 1")
     return parser
 
 
@@ -66,14 +75,26 @@ def main(argv=None) -> int:
     try:
         if args.command == "render":
             return _render(args)
-        from .bench import run_bench
-
-        return run_bench(workloads=args.workloads.split(","), repeats=args.repeats,
-                         methods=args.methods.split(","), use_gl=not args.no_gl, json_path=args.json,
-                         scale=args.scale)
+        return _bench(args)
     except SceneError as exc:
         print(f"raster: error: {exc}", file=sys.stderr)
         return 2
+
+
+def _bench(args) -> int:
+    from .bench import run_bench
+
+    if not args.frame:
+        for flag, given in (("--shading", args.shading is not None), ("--no-exponent", args.no_exponent)):
+            if given:
+                raise SceneError(f"bench {flag}: applies with --frame only")
+
+    def names(text):
+        return None if text is None else text.split(",")
+
+    return run_bench(workloads=names(args.workloads), repeats=args.repeats, methods=names(args.methods),
+                     use_gl=not args.no_gl, frame=args.frame, shading=names(args.shading),
+                     exponent=not args.no_exponent, json_path=args.json, scale=args.scale)
 
 
 def _render(args) -> int:

@@ -72,7 +72,7 @@ def test_run_bench_times_the_opengl_peer_in_the_same_run(tmp_path):
     out = io.StringIO()
     run_bench(workloads=["W1", "W4"], repeats=2, json_path=path, scale=1 / 16, out=out)
     result = json.loads(path.read_text())
-    if result["gl"] is None:
+    if result["gl"] is None and result["gl_note"].startswith("OpenGL peer unavailable"):
         pytest.skip(f"no OpenGL context here: {result['gl_note']}")
     assert "llvmpipe" in result["gl"]["renderer"]
     for row in result["workloads"]:
