@@ -255,3 +255,12 @@ def test_lit_workloads_are_what_the_issue_describes():
         ([2, 3, 4], [10] * 3, "inverse-square"), ([-2, 3, 1], [5] * 3, "inverse-square")]
     assert scene.ambient.tolist() == [0.05] * 3
     assert len(w1.geometry) == len(build_workload("W1").geometry)        # the same triangles as W1
+
+
+def test_in_rounds_times_each_function_in_turn_after_warming_all(monkeypatch):
+    monkeypatch.setattr(timing, "WARM_UP_SECONDS", 0.0)
+    calls = []
+    times = timing.in_rounds([lambda: calls.append("a"), lambda: calls.append("b")], 3)
+    warm = timing.WARM_UP_RUNS
+    assert calls == ["a"] * warm + ["b"] * warm + ["a", "b"] * 3
+    assert [len(t) for t in times] == [3, 3] and all(s >= 0 for t in times for s in t)

@@ -38,7 +38,7 @@ from ..lights import PointLight
 from ..render import render
 from .gl import clip_coordinates, started_peer, time_against
 from .table import columns, heading
-from .timing import ratios, time_call
+from .timing import in_rounds, ratios
 from .workloads import build_workload, sphere_scene, sphere_segments
 
 #: The images agree when the ids agree on at least this share of pixels ...
@@ -277,16 +277,14 @@ def bench_frame(name, modes, repeats, gl_note, folder, scale, results):
 
 
 def bench_exponent(repeats, scale) -> dict:
-    """The raster's Phong frame time of W1-lit's scene at ``EXPONENT_SIZES`` (times ``scale``)
-    and the exponent fitted to it."""
+    """The raster's Phong frame time of W1-lit's scene at ``EXPONENT_SIZES`` (times ``scale``),
+    the sizes timed in rounds (:func:`raster.bench.timing.in_rounds`: a change of load on a
+    shared machine falls on all of them), and the exponent fitted to the medians."""
     segments = sphere_segments(scale)
     sizes = [max(4, round(size * scale)) for size in EXPONENT_SIZES]
-    medians, times = [], []
-    for size in sizes:
-        scene = sphere_scene(size, segments, lit=True)
-        median, runs, _ = time_call(lambda: render(scene, shading="phong"), repeats)
-        medians.append(median)
-        times.append(runs)
+    scenes = [sphere_scene(size, segments, lit=True) for size in sizes]
+    times = in_rounds([lambda scene=scene: render(scene, shading="phong") for scene in scenes], repeats)
+    medians = [float(np.median(t)) for t in times]
     pixels = [size * size for size in sizes]
     return {"workload": "W1-lit", "mode": "phong", "sizes": sizes, "pixels": pixels, "median_s": medians,
             "times_s": times, "exponent": frame_exponent(pixels, medians)}

@@ -45,6 +45,20 @@ def interleaved(fn, peer, draw, repeats):
     return float(np.median(times)), times, result, gl_times
 
 
+def in_rounds(fns, repeats) -> list[list[float]]:
+    """Warm every function of ``fns`` up, then time them one after another in ``repeats`` rounds:
+    the seconds of each function's runs."""
+    for fn in fns:
+        warm_up(fn)
+    times = [[] for _ in fns]
+    for _ in range(repeats):
+        for fn, runs in zip(fns, times):
+            start = time.perf_counter()
+            fn()
+            runs.append(time.perf_counter() - start)
+    return times
+
+
 def ratios(times, gl_times) -> dict:
     """The peer's median and times, the ratio of the medians and the paired ratio (the median of
     the ratios of runs timed one after the other, steadier on a busy machine)."""
