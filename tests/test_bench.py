@@ -10,13 +10,14 @@ import pytest
 
 import raster
 from raster.hsr import depthkey, zbuffer
-from raster.bench import WORKLOADS, build_workload, run_bench
+from raster.bench import WORKLOADS, build_workload, run_bench, timing
 from raster.hsr.rasterize import edge_x
 
 # -- the benchmark command ----------------------------------------------------------------------
 
 
-def test_run_bench_prints_the_table_and_writes_json(tmp_path):
+def test_run_bench_prints_the_table_and_writes_json(tmp_path, monkeypatch):
+    monkeypatch.setattr(timing, "WARM_UP_SECONDS", 0.0)             # three warm-up runs are enough here
     out = io.StringIO()
     path = tmp_path / "bench.json"
     code = run_bench(workloads=list(WORKLOADS), repeats=2, methods=["zbuffer", "scanline"], use_gl=False,
