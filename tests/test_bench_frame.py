@@ -20,8 +20,9 @@ NO_MODERNGL = importlib.util.find_spec("moderngl") is None
 
 def lit_scene(size=(96, 72)):
     """A small lit scene that exercises what the peer must get right: two objects with different
-    materials, a two-sided quad seen from behind (its normal flipped towards the eye), a
-    coloured light, points facing away from a light, highlights; not square."""
+    materials, a two-sided card seen from behind (its normal flipped towards the eye) with a
+    broad highlight (ns = 2, so a specular term left on where N.L <= 0 would show), a
+    coloured light, points facing away from a light; not square."""
     camera = raster.Camera(eye=(0.5, 2.0, 5.0), target=(0.0, 0.7, 0.0), fov=45.0, size=size)
     ball = raster.mesh.sphere(center=(0.0, 1.0, 0.0), radius=1.0, segments=24, rings=12)
     floor = raster.mesh.polygon([[-3, 0, 3], [3, 0, 3], [3, 0, -3], [-3, 0, -3]])
