@@ -10,13 +10,14 @@ import pytest
 
 import raster
 from raster.hsr import depthkey, zbuffer
-from raster.bench import WORKLOADS, build_workload, run_bench
+from raster.bench import WORKLOADS, build_workload, run_bench, timing
 from raster.hsr.rasterize import edge_x
 
 # -- the benchmark command ----------------------------------------------------------------------
 
 
-def test_run_bench_prints_the_table_and_writes_json(tmp_path):
+def test_run_bench_prints_the_table_and_writes_json(tmp_path, monkeypatch):
+    monkeypatch.setattr(timing, "WARM_UP_SECONDS", 0.0)             # three warm-up runs are enough here
     out = io.StringIO()
     path = tmp_path / "bench.json"
     code = run_bench(workloads=list(WORKLOADS), repeats=2, methods=["zbuffer", "scanline"], use_gl=False,
@@ -72,7 +73,7 @@ def test_run_bench_times_the_opengl_peer_in_the_same_run(tmp_path):
     out = io.StringIO()
     run_bench(workloads=["W1", "W4"], repeats=2, json_path=path, scale=1 / 16, out=out)
     result = json.loads(path.read_text())
-    if result["gl"] is None:
+    if result["gl"] is None and result["gl_note"].startswith("OpenGL peer unavailable"):
         pytest.skip(f"no OpenGL context here: {result['gl_note']}")
     assert "llvmpipe" in result["gl"]["renderer"]
     for row in result["workloads"]:
