@@ -125,48 +125,39 @@ class Geometry:
         return len(self.source)
 
     @cached_property
-    def interpolation(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per image-space triangle, ``anchor`` (T, 2) and ``coeff`` (T, 3, 3): at image point
-        (x, y), ``n_j = coeff[j, 0] (x - ax) + coeff[j, 1] (y - ay) + coeff[j, 2]`` for the
-        three barycentrics j of the source triangle, with ``sum_j n_j = 1 / z`` (camera z) and
-        ``b_j = n_j z`` the perspective-correct barycentrics.
+    def edge_planes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per image-space triangle, ``anchor`` (T, 2) (its first vertex) and ``per_vertex``
+        (T, 3, 3): row k holds the coefficients (c0, c1, c2) of ``l_k / z_k``, the screen-space
+        barycentric of vertex k over its camera z, as ``c0 (x - ax) + c1 (y - ay) + c2``.
 
-        Screen-space barycentrics ``l_k`` are linear in (x, y), ``l_k / z_k`` too, and so are
-        their sums with the clipped vertices' barycentrics ``bary``: everything a fragment
-        needs is three linear functions, anchored at the first vertex for precision.
+        Screen-space barycentrics are linear in the image point, and so are they divided by
+        the vertices' depths; anchoring at the first vertex keeps the evaluation precise.
         """
         x, y, inv_z = self.xy[..., 0], self.xy[..., 1], 1.0 / self.depth
-        ax, ay = x[:, 0], y[:, 0]
+        ax, ay = x[:, :1], y[:, :1]
         # Edge function of the side (i, j) opposite vertex k: l_k = (y_i - y_j) x + (x_j - x_i) y + ...
         i, j = [1, 2, 0], [2, 0, 1]
-        per_x, per_y = y[:, i] - y[:, j], x[:, j] - x[:, i]             # (T, 3): d l_k / dx, d l_k / dy
-        at_anchor = (x[:, i] - ax[:, None]) * (y[:, j] - ay[:, None]) - (x[:, j] - ax[:, None]) * (y[:, i] - ay[:, None])
-        twice_area = at_anchor.sum(axis=1)
-        scale = inv_z / np.where(twice_area == 0, 1.0, twice_area)[:, None]   # l_k / z_k per unit edge function
-        per_vertex = np.stack([per_x * scale, per_y * scale, at_anchor * scale], axis=-1)   # (T, 3 vertices, 3)
-        coeff = np.einsum("tkc,tkj->tjc", per_vertex, self.bary)
-        return np.stack([ax, ay], axis=1), coeff
+        at_anchor = (x[:, i] - ax) * (y[:, j] - ay) - (x[:, j] - ax) * (y[:, i] - ay)
+        twice_area = at_anchor[:, 0]                   # the anchor lies on the other two sides
+        scale = inv_z / np.where(twice_area == 0, 1.0, twice_area)[:, None]
+        per_vertex = np.empty(x.shape + (3,))
+        np.multiply(y[:, i] - y[:, j], scale, out=per_vertex[..., 0])
+        np.multiply(x[:, j] - x[:, i], scale, out=per_vertex[..., 1])
+        np.multiply(at_anchor, scale, out=per_vertex[..., 2])
+        return np.concatenate([ax, ay], axis=1), per_vertex
 
     def planes(self, dtype) -> "Planes":
         """The interpolation tables (:class:`Planes`) in float type ``dtype`` (made once per type)."""
         key = np.dtype(dtype).name
         cache = self.__dict__.setdefault("_planes", {})
         if key not in cache:
-            anchor, coeff = self.interpolation
-            # The normal's numerator sum_j n_j N_j is linear too; turned towards the eye on
-            # two-sided faces seen from behind.
-            normals = self.triangles.normals[self.source]
-            flip = np.where(self.backfacing[self.source], -1.0, 1.0)[:, None, None]
-            normal = np.einsum("tjc,tjk->tkc", coeff, flip * normals)
-            cache[key] = Planes(anchor=anchor, inv_z=coeff.sum(axis=1).astype(dtype),
-                                bary=coeff.reshape(-1, 9).astype(dtype), normal=normal.reshape(-1, 9).astype(dtype))
+            cache[key] = Planes(self, np.dtype(dtype))
         return cache[key]
 
 
-@dataclass(frozen=True)
 class Planes:
-    """Linear functions of the image point per image-space triangle: a value is
-    ``c0 (x - ax) + c1 (y - ay) + c2`` with the triangle's anchor (ax, ay).
+    """Linear functions of the image point per image-space triangle, each table made on
+    first use: a value is ``c0 (x - ax) + c1 (y - ay) + c2`` with the triangle's anchor.
 
     anchor (T, 2) float64; inv_z (T, 3): 1 / camera z; bary (T, 9): the numerators of the
     three barycentrics in the source triangle (rows j of 3 coefficients; divided by
@@ -175,10 +166,32 @@ class Planes:
     faces seen from behind.
     """
 
-    anchor: np.ndarray
-    inv_z: np.ndarray
-    bary: np.ndarray
-    normal: np.ndarray
+    def __init__(self, geometry: Geometry, dtype):
+        self.geometry, self.dtype = geometry, dtype
+        self.anchor = geometry.edge_planes[0]
+
+    @cached_property
+    def inv_z(self) -> np.ndarray:
+        return self.geometry.edge_planes[1].sum(axis=1).astype(self.dtype)       # the l_k sum to 1
+
+    @cached_property
+    def _bary64(self) -> np.ndarray:
+        """(T, 3, 3) numerator coefficients of the source triangle's barycentrics (clipped
+        triangles' vertices carry barycentrics of their own)."""
+        g = self.geometry
+        return np.matmul(np.swapaxes(g.bary, 1, 2), g.edge_planes[1])
+
+    @cached_property
+    def bary(self) -> np.ndarray:
+        return self._bary64.reshape(-1, 9).astype(self.dtype)
+
+    @cached_property
+    def normal(self) -> np.ndarray:
+        # The normal's numerator sum_j n_j N_j is linear too.
+        g = self.geometry
+        normals = np.take(g.triangles.normals, g.source, axis=0)
+        normals[g.backfacing[g.source]] *= -1
+        return np.matmul(np.swapaxes(normals, 1, 2), self._bary64).reshape(-1, 9).astype(self.dtype)
 
 
 def prepare(scene: Scene, camera: Camera | None = None, cull_backfaces: bool = True) -> Geometry:

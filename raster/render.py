@@ -174,7 +174,8 @@ class _Output:
         self.object_id[pixel] = pts.object
         self.face[pixel] = np.take(frame.geometry.face, pts.source)
         _scatter(self.normal, pixel, shaded.normal.T)
-        _scatter(self.shadow, pixel, shaded.blocked)
+        if not frame.shadows.none:
+            _scatter(self.shadow, pixel, shaded.blocked)
 
     def image(self, scene, fragments, geometry, stats) -> Image:
         w, h = self.size

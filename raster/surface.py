@@ -35,11 +35,11 @@ class SurfacePoints:
     x, y : (n,) float64 image coordinates of the sample points (pixel centres for the
         opaque methods).
     triangle, source : (n,) int64 image-space and source triangle; object : (n,) int32.
-    camera_z, depth : (n,) camera z and distance from the eye; position, to_eye : (n, 3)
-    world point and unit vector to the eye, in the float type of the block.
-    bary : (n, 3) barycentrics in the source triangle; normal : (n, 3) the interpolated,
-    renormalised vertex normal, turned towards the eye on two-sided faces seen from
-    behind (both made on first use).
+    camera_z, depth : (n,) camera z and distance from the eye, in the float type of the
+        block. Made on first use: position, to_eye : (n, 3) world point and unit vector to
+        the eye; bary : (n, 3) barycentrics in the source triangle; normal : (n, 3) the
+        interpolated, renormalised vertex normal, turned towards the eye on two-sided faces
+        seen from behind.
     """
 
     x: np.ndarray
@@ -49,13 +49,38 @@ class SurfacePoints:
     object: np.ndarray
     camera_z: np.ndarray
     depth: np.ndarray
-    position: np.ndarray
-    to_eye: np.ndarray
     planes: Planes = field(repr=False)
     offset: tuple = field(repr=False)
+    ray: tuple = field(repr=False)          # the pixels' camera-space rays (x, y; z = 1) and their lengths
+    view: object = field(repr=False)
 
     def __len__(self):
         return len(self.triangle)
+
+    @cached_property
+    def _world(self):
+        """Position and unit vector to the eye: the eye plus z times the pixel's world ray."""
+        ray_x, ray_y, length = self.ray
+        dtype = self.camera_z.dtype
+        rotation, eye = self.view.rotation.astype(dtype), self.view.eye.astype(dtype)
+        position = np.empty((3, len(self)), dtype=dtype)
+        to_eye = np.empty_like(position)
+        for k in range(3):
+            world = rotation[0, k] * ray_x
+            world += rotation[1, k] * ray_y
+            world += rotation[2, k]
+            np.multiply(world, self.camera_z, out=position[k])
+            position[k] += eye[k]
+            np.divide(world, -length, out=to_eye[k])
+        return position.T, to_eye.T
+
+    @property
+    def position(self) -> np.ndarray:
+        return self._world[0]
+
+    @property
+    def to_eye(self) -> np.ndarray:
+        return self._world[1]
 
     @cached_property
     def bary(self) -> np.ndarray:
@@ -89,21 +114,10 @@ def surface_points(geometry: Geometry, x, y, triangle, dtype=np.float32) -> Surf
     ray_x = ((x - 0.5 * cam.width) / cam.focal).astype(dtype)
     ray_y = ((y - 0.5 * cam.height) / cam.focal).astype(dtype)
     length = np.sqrt(ray_x * ray_x + ray_y * ray_y + 1)
-    rotation = cam.rotation.astype(dtype)
-    eye = cam.eye.astype(dtype)
-    position = np.empty((3, len(triangle)), dtype=dtype)
-    to_eye = np.empty_like(position)
-    for k in range(3):
-        world = rotation[0, k] * ray_x
-        world += rotation[1, k] * ray_y
-        world += rotation[2, k]
-        np.multiply(world, z, out=position[k])
-        position[k] += eye[k]
-        np.divide(world, -length, out=to_eye[k])
     source = np.take(geometry.source, triangle)
     return SurfacePoints(x=x, y=y, triangle=triangle, source=source, object=np.take(geometry.object, source),
-                         camera_z=z, depth=z * length, position=position.T, to_eye=to_eye.T, planes=planes,
-                         offset=offset)
+                         camera_z=z, depth=z * length, planes=planes, offset=offset, ray=(ray_x, ray_y, length),
+                         view=cam)
 
 
 def blocks(geometry: Geometry, fragments, size: int = BLOCK, dtype=np.float32):

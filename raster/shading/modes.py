@@ -140,12 +140,12 @@ class Flat(_Mode):
         centroid, normal = tri.polygon_centroid[used], tri.polygon_normal[used]
         # A two-sided polygon seen from behind is lit on the side facing the eye.
         normal = np.where(np.einsum("ij,ij->i", normal, frame.eye - centroid)[:, None] < 0, -normal, normal)
-        self.normal = normal.astype(np.float32)
+        self.normal = np.ascontiguousarray(normal.T, dtype=np.float32)      # (3, polygons)
         self.a, self.b = corner_terms(frame, centroid, normal, tri.polygon_object[used])
 
     def shade(self, pts) -> Shaded:
         slot = np.take(self.slot, np.take(self.frame.geometry.polygon, pts.source))
-        normal = np.take(self.normal, slot, axis=0)
+        normal = np.take(self.normal, slot, axis=1).T
         a, b = np.take(self.a, slot, axis=1), np.take(self.b, slot, axis=1)
         blocked = self._apply_pixel_shadows(pts, normal, a, b)
         return self._shaded(pts, normal, a, b, blocked)
