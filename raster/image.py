@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 
 
-@dataclass
 class Image:
     """A rendered image and its AOVs; row 0 is the top of the image.
 
@@ -23,24 +21,56 @@ class Image:
     scene, fragments, geometry : what was rendered, what visibility handed on, and the
         object-space stage it came from.
     stats : what the stages measured (counts, fragments, subdivision, choices, ...).
+
+    ``face``, ``normal`` and ``record`` (the float64 per-pixel record) are made from the
+    fragments on first use (``shading_normals`` gives the shading mode's normals of a
+    block of surface points), so a render pays for them only where they are used.
     """
 
-    rgb: np.ndarray
-    depth: np.ndarray
-    object_id: np.ndarray
-    face: np.ndarray
-    normal: np.ndarray
-    shadow: np.ndarray
-    per_light: np.ndarray | None
-    scene: object
-    fragments: object
-    geometry: object
-    stats: dict = field(default_factory=dict)
+    def __init__(self, rgb, depth, object_id, shadow, scene, fragments, geometry, stats=None, per_light=None,
+                 shading_normals=None, normal=None, face=None):
+        self.rgb, self.depth, self.object_id, self.shadow = rgb, depth, object_id, shadow
+        self.scene, self.fragments, self.geometry = scene, fragments, geometry
+        self.stats = {} if stats is None else stats
+        self.per_light = per_light
+        self.shading_normals = shading_normals
+        if normal is not None:
+            self.__dict__["normal"] = normal
+        if face is not None:
+            self.__dict__["face"] = face
 
     @property
     def size(self) -> tuple[int, int]:
         """(width, height) in pixels."""
         return self.rgb.shape[1], self.rgb.shape[0]
+
+    @cached_property
+    def face(self) -> np.ndarray:
+        centre = self.fragments.centres
+        out = np.full(centre.width * centre.height, -1, dtype=np.int32)
+        out[centre.pixel] = np.take(self.geometry.face, np.take(self.geometry.source, centre.triangle))
+        return out.reshape(centre.height, centre.width)
+
+    @cached_property
+    def normal(self) -> np.ndarray:
+        from .surface import blocks
+
+        centre = self.fragments.centres
+        out = np.zeros((3, centre.width * centre.height), dtype=np.float32)
+        for rows, pts in blocks(self.geometry, centre):
+            normal = self.shading_normals(pts)
+            for k in range(3):
+                out[k][centre.pixel[rows]] = normal[:, k]
+        return np.moveaxis(out.reshape(3, centre.height, centre.width), 0, -1)
+
+    def replace(self, **changes) -> "Image":
+        """A copy with some arrays changed (the others shared)."""
+        fields = {"rgb": self.rgb, "depth": self.depth, "object_id": self.object_id, "shadow": self.shadow,
+                  "scene": self.scene, "fragments": self.fragments, "geometry": self.geometry, "stats": self.stats,
+                  "per_light": self.per_light, "shading_normals": self.shading_normals, "normal": self.normal,
+                  "face": self.face}
+        fields.update(changes)
+        return Image(**fields)
 
     def _repr_png_(self) -> bytes:
         """The sRGB preview as PNG bytes (notebooks show an Image by it)."""

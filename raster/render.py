@@ -21,7 +21,7 @@ from .errors import SceneError
 from .geometry import prepare
 from .image import Image
 from .scene import Scene, is_transparent
-from .shading import Frame, light_rgb
+from .shading import Frame
 from .surface import blocks
 
 #: The hidden-surface methods' names (the registry is ``raster.hsr.METHODS``).
@@ -70,19 +70,19 @@ def render(scene: Scene, hsr: str = "zbuffer", shading: str = "phong", shadows: 
 
     geometry = prepare(scene)
     fragments = method.visible(scene, geometry, **method_options)
-    frame = Frame(scene, geometry, fragments, shadow_method(scene, geometry, fragments, **shadow_options))
+    frame = Frame(scene, geometry, fragments, shadow_method(scene, geometry, fragments, **shadow_options), per_light)
     out = _Output(scene, per_light)
-    shade = mode(frame).shade
+    shading_mode = mode(frame)
     if fragments.coverage is None:
         for rows, pts in blocks(geometry, fragments):
-            out.write(fragments.pixel[rows], pts, shade(pts), frame, colour=True)
+            out.write(fragments.pixel[rows], pts, shading_mode.shade(pts), frame, colour=True)
     else:
-        _composite(frame, fragments, shade, out)
+        _composite(frame, fragments, shading_mode.shade, out)
     stats = {"triangles": scene.triangle_count, "culled": geometry.culled, "clipped": geometry.clipped,
              "drawn": len(geometry), "hsr": hsr, "shading": shading, "shadows": shadows, **fragments.stats}
     if choice is not None:
         stats["choice"] = choice
-    return out.image(scene, fragments, geometry, stats)
+    return out.image(scene, fragments, geometry, stats, shading_mode.normals)
 
 
 def _route(options, method, shadow_method):
@@ -111,10 +111,9 @@ def _composite(frame, fragments, shade, out):
     values = np.empty((len(fragments), 3 * (1 + (n_lights if out.per_light is not None else 0))), dtype=np.float32)
     for rows, pts in blocks(geometry, fragments):
         shaded = shade(pts)
-        rgb, per_light = _colour(frame, pts, shaded, out.per_light is not None)
-        values[rows, :3] = rgb.T
-        if per_light is not None:
-            values[rows, 3:] = per_light.reshape(-1, len(pts)).T
+        values[rows, :3] = shaded.rgb.T
+        if shaded.parts is not None:
+            values[rows, 3:] = shaded.parts.reshape(-1, len(pts)).T
     surface = geometry.object[geometry.source[fragments.triangle]]
     opacity = 1.0 - scene.materials["kt"][surface]
     weight, left = composite.coverage_weights(fragments, opacity, surface)
@@ -126,23 +125,6 @@ def _composite(frame, fragments, shade, out):
     centre = fragments.centres
     for rows, pts in blocks(geometry, centre):
         out.write(centre.pixel[rows], pts, shade(pts), frame, colour=False)
-
-
-def _colour(frame, pts, shaded, per_light: bool):
-    """Radiance (3, n) of shaded points and, if asked, each light's part (L, 3, n)."""
-    kd, ks = np.take(frame.kd_planar, pts.object, axis=1), np.take(frame.ks_planar, pts.object, axis=1)
-    rgb = np.ascontiguousarray(shaded.ambient.T)
-    parts = np.empty((len(frame.lights), 3, len(pts)), dtype=np.float32) if per_light else None
-    for i, light in enumerate(frame.lights):
-        a, b = shaded.a[i], shaded.b[i]
-        for k in range(3):
-            term = kd[k] * a
-            term += ks[k] * b
-            term *= np.float32(light.intensity[k])
-            rgb[k] += term
-            if per_light:
-                parts[i, k] = term
-    return rgb, parts
 
 
 class _Output:
@@ -157,33 +139,26 @@ class _Output:
         self.rgb[:] = scene.background[:, None]
         self.depth = np.full(n, np.inf, dtype=np.float32)
         self.object_id = np.full(n, -1, dtype=np.int32)
-        self.face = np.full(n, -1, dtype=np.int32)
-        self.normal = np.zeros((3, n), dtype=np.float32)
         self.shadow = np.zeros((n_lights, n), dtype=np.float32)
         self.per_light = np.zeros((n_lights, 3, n), dtype=np.float32) if per_light else None
 
     def write(self, pixel, pts, shaded, frame, colour: bool):
         """Store a block's AOVs at ``pixel`` and, with ``colour``, its radiance."""
         if colour:
-            rgb, parts = _colour(frame, pts, shaded, self.per_light is not None)
-            _scatter(self.rgb, pixel, rgb)
-            if parts is not None:
-                for i in range(len(parts)):
-                    _scatter(self.per_light[i], pixel, parts[i])
+            _scatter(self.rgb, pixel, shaded.rgb)
+            if shaded.parts is not None:
+                for i in range(len(shaded.parts)):
+                    _scatter(self.per_light[i], pixel, shaded.parts[i])
         self.depth[pixel] = pts.depth
         self.object_id[pixel] = pts.object
-        self.face[pixel] = np.take(frame.geometry.face, pts.source)
-        _scatter(self.normal, pixel, shaded.normal.T)
-        if not frame.shadows.none:
+        if shaded.blocked is not None:
             _scatter(self.shadow, pixel, shaded.blocked)
 
-    def image(self, scene, fragments, geometry, stats) -> Image:
+    def image(self, scene, fragments, geometry, stats, shading_normals) -> Image:
         w, h = self.size
         n_lights = len(scene.lights)
-
         return Image(rgb=np.moveaxis(self.rgb.reshape(3, h, w), 0, -1), depth=self.depth.reshape(h, w),
-                     object_id=self.object_id.reshape(h, w), face=self.face.reshape(h, w),
-                     normal=np.moveaxis(self.normal.reshape(3, h, w), 0, -1),
+                     object_id=self.object_id.reshape(h, w), shading_normals=shading_normals,
                      shadow=np.moveaxis(self.shadow.reshape(n_lights, h, w), 0, -1),
                      per_light=None if self.per_light is None else
                      np.moveaxis(self.per_light.reshape(n_lights, 3, h, w), (0, 1), (-2, -1)),

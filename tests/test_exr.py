@@ -32,7 +32,7 @@ def test_round_trip_keeps_rgb_depth_and_ids_exactly(tmp_path, image):
 def test_failed_write_leaves_nothing_and_keeps_the_old_file(tmp_path, image):
     path = raster.write_exr(tmp_path / "a.exr", image)
     before = path.read_bytes()
-    bad = raster.Image(**{**image.__dict__, "rgb": np.full_like(image.rgb, np.nan)})
+    bad = image.replace(rgb=np.full_like(image.rgb, np.nan))
     with pytest.raises(raster.SceneError, match="NaN"):
         raster.write_exr(path, bad)
     assert path.read_bytes() == before

@@ -110,10 +110,7 @@ def test_a_shading_mode_registered_from_a_test_is_rendered():
         name = "test-unlit"
 
         def shade(self, pts):
-            shaded = super().shade(pts)
-            shaded.a[:] = 0
-            shaded.b[:] = 0
-            return shaded
+            return self._shaded(pts, [], None)
 
     raster.shading.register(Unlit)
     try:

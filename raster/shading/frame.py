@@ -14,11 +14,13 @@ class Frame:
 
     scene, geometry : what is rendered; fragments : what visibility handed on;
     shadows : the shadow stage (``raster.shadows``), whose ``blocked`` gives each light
-    sample's blocked fraction. Material coefficients are float32 tables by object id.
+    sample's blocked fraction; per_light : the modes also return each light's part.
+    Material coefficients are float32 tables by object id.
     """
 
-    def __init__(self, scene, geometry, fragments, shadows):
+    def __init__(self, scene, geometry, fragments, shadows, per_light=False):
         self.scene, self.geometry, self.fragments, self.shadows = scene, geometry, fragments, shadows
+        self.per_light = per_light
         self.lights = scene.lights
         m = scene.materials
         # (3, objects) float32, each colour component stored apart
@@ -56,9 +58,22 @@ class Frame:
         return self.shadows.blocked(i, samples, pts, normal)
 
 
-def corner_terms(frame: Frame, points, normals, objects) -> tuple[np.ndarray, np.ndarray]:
-    """Every light's unshadowed scalars ``a``, ``b`` (L, n) at points (n, 3) with normals (n, 3)
-    on objects (n,): the values Gouraud and flat shading evaluate once and reuse."""
+def light_rgb(frame: Frame, objects, a, b) -> np.ndarray:
+    """(L, 3, n) each light's radiance ``I_l (k_d a + k_s b)`` from its scalars ``a``, ``b`` (L, n)
+    at points on ``objects`` (n,)."""
+    kd, ks = np.take(frame.kd_planar, objects, axis=1), np.take(frame.ks_planar, objects, axis=1)
+    out = np.empty((len(a), 3, len(objects)), dtype=np.float32)
+    for i, light in enumerate(frame.lights):
+        for k in range(3):
+            np.multiply(kd[k], a[i], out=out[i, k])
+            out[i, k] += ks[k] * b[i]
+            out[i, k] *= np.float32(light.intensity[k])
+    return out
+
+
+def corner_rgb(frame: Frame, points, normals, objects) -> np.ndarray:
+    """Every light's unshadowed radiance (L, 3, n) at points (n, 3) with normals (n, 3) on
+    objects (n,): what Gouraud and flat shading evaluate once and reuse."""
     points = points.astype(np.float32)
     normals = normals.astype(np.float32)
     to_eye = unit(frame.eye.astype(np.float32) - points)
@@ -66,4 +81,4 @@ def corner_terms(frame: Frame, points, normals, objects) -> tuple[np.ndarray, np
     b = np.zeros_like(a)
     for i, light in enumerate(frame.lights):
         a[i], b[i] = light_terms(light.samples(points), normals, to_eye, frame.ns[objects], frame.phong[objects])
-    return a, b
+    return light_rgb(frame, objects, a, b)

@@ -14,7 +14,10 @@ unblocked fraction; Gouraud and flat multiply each light's interpolated or repea
 term by the point's unblocked share of that light.
 
 A mode is a class built once per render from the :class:`raster.shading.frame.Frame`;
-``shade(points)`` returns a :class:`Shaded` for a block of surface points.
+``shade(points)`` returns a :class:`Shaded` for a block of surface points and
+``normals(points)`` the shading normals it uses (the image's normal AOV). Flat and
+Gouraud shading keep each light's radiance per polygon or per triangle corner, so a
+point costs a look-up or an interpolation and no evaluation of the model.
 """
 
 from __future__ import annotations
@@ -23,22 +26,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .frame import Frame, corner_terms
+from .frame import Frame, corner_rgb, light_rgb
 from .illumination import light_terms
 
 
 @dataclass
 class Shaded:
-    """The shading of n points: ``normal`` (n, 3) the shading normal, ``ambient`` (n, 3)
-    k_a I_a plus any emission seen (``Frame.constant``), and per light ``a``, ``b`` (L, n),
-    the diffuse and specular scalars with shadows applied, and ``blocked`` (L, n), the
-    blocked share of each light."""
+    """The shading of n points: ``rgb`` (3, n) their radiance; ``parts`` (L, 3, n) each
+    light's share of it (shadows applied), or None unless the frame asks for it; ``blocked``
+    (L, n) the blocked share of each light, or None without shadows."""
 
-    normal: np.ndarray
-    ambient: np.ndarray
-    a: np.ndarray
-    b: np.ndarray
-    blocked: np.ndarray
+    rgb: np.ndarray
+    parts: np.ndarray | None
+    blocked: np.ndarray | None
 
 
 class _Mode:
@@ -47,21 +47,26 @@ class _Mode:
     def __init__(self, frame: Frame):
         self.frame = frame
 
-    def _shaded(self, pts, normal, a, b, blocked) -> Shaded:
-        return Shaded(normal=normal, ambient=self.frame.constant(pts), a=a, b=b, blocked=blocked)
+    def _shaded(self, pts, lights, blocked) -> Shaded:
+        """The result from each light's radiance (L, 3, n) at the points: the constant term plus their sum."""
+        rgb = np.ascontiguousarray(self.frame.constant(pts).T)
+        for part in lights:
+            rgb += part
+        return Shaded(rgb=rgb, parts=lights if self.frame.per_light else None, blocked=blocked)
 
-    def _apply_pixel_shadows(self, pts, normal, a, b):
-        """Scale each light's ``a``, ``b`` by the points' own unblocked share; returns the blocked share."""
+    def _pixel_shadows(self, pts, lights):
+        """Scale each light's radiance (L, 3, n) by the points' own unblocked share of it;
+        returns the blocked shares (L, n), or None without shadows."""
         frame = self.frame
-        blocked = np.zeros_like(a)
         if frame.shadows.none:
-            return blocked
+            return None
+        normal = self.normals(pts)
+        blocked = np.zeros((len(frame.lights), len(pts)), dtype=np.float32)
         for i in range(len(frame.lights)):
             fraction = frame.pixel_shadows(i, pts.position, pts, normal)
             if fraction is not None:
                 blocked[i] = fraction.mean(axis=0)
-                a[i] *= 1 - blocked[i]
-                b[i] *= 1 - blocked[i]
+                lights[i] *= 1 - blocked[i]
         return blocked
 
 
@@ -70,13 +75,17 @@ class Phong(_Mode):
 
     name = "phong"
 
+    def normals(self, pts) -> np.ndarray:
+        return pts.normal
+
     def shade(self, pts) -> Shaded:
         frame = self.frame
         normal, points32, to_eye = pts.normal, pts.position, pts.to_eye
         ns, phong = np.take(frame.ns, pts.object), np.take(frame.phong, pts.object)
         n_lights = len(frame.lights)
         a = np.zeros((n_lights, len(pts)), dtype=np.float32)
-        b, blocked = np.zeros_like(a), np.zeros_like(a)
+        b = np.zeros_like(a)
+        blocked = None if frame.shadows.none else np.zeros_like(a)
         for i, light in enumerate(frame.lights):
             samples = light.samples(points32)
             fraction = frame.pixel_shadows(i, points32, pts, normal, samples)
@@ -84,7 +93,7 @@ class Phong(_Mode):
             a[i], b[i] = light_terms(samples, normal, to_eye, ns, phong, unblocked)
             if fraction is not None:
                 blocked[i] = fraction.mean(axis=0)
-        return self._shaded(pts, normal, a, b, blocked)
+        return self._shaded(pts, light_rgb(frame, pts.object, a, b), blocked)
 
 
 class Gouraud(_Mode):
@@ -101,26 +110,31 @@ class Gouraud(_Mode):
         flip = np.where(geometry.backfacing[used], -1.0, 1.0)[:, None, None]
         normals = (flip * geometry.normals[used]).reshape(-1, 3)
         objects = np.repeat(geometry.object[used], 3)
-        a, b = corner_terms(frame, geometry.world[used].reshape(-1, 3), normals, objects)
-        self.a, self.b = (v.reshape(len(v), len(used), 3) for v in (a, b))     # (L, used, 3 corners)
+        rgb = corner_rgb(frame, geometry.world[used].reshape(-1, 3), normals, objects)
+        # (L, 3 channels, 3 corners, used), and the lights' sum (3, 3, used)
+        self.corners = np.ascontiguousarray(rgb.reshape(len(rgb), 3, len(used), 3).transpose(0, 1, 3, 2))
+        self.total = self.corners.sum(axis=0)
+
+    def normals(self, pts) -> np.ndarray:
+        return pts.normal
 
     def shade(self, pts) -> Shaded:
-        normal = pts.normal
         bary, slot = pts.bary, np.take(self.slot, pts.source)
-        a, b = _interpolate(self.a, bary, slot), _interpolate(self.b, bary, slot)
-        blocked = self._apply_pixel_shadows(pts, normal, a, b)
-        return self._shaded(pts, normal, a, b, blocked)
+        if self.frame.shadows.none and not self.frame.per_light:
+            return self._shaded(pts, [_interpolate(self.total, bary, slot)], None)
+        lights = np.stack([_interpolate(corners, bary, slot) for corners in self.corners]) if len(self.corners) \
+            else np.zeros((0, 3, len(pts)), dtype=np.float32)
+        return self._shaded(pts, lights, self._pixel_shadows(pts, lights))
 
 
 def _interpolate(corner_values, bary, slot) -> np.ndarray:
-    """(L, n) values at the points from each light's values at the three corners (L, U, 3)
-    of the points' triangles (``slot`` in U)."""
-    out = np.empty((len(corner_values), len(slot)), dtype=corner_values.dtype)
-    for i, values in enumerate(corner_values):
-        v = np.take(values, slot, axis=0)
-        out[i] = v[:, 0] * bary[:, 0]
-        out[i] += v[:, 1] * bary[:, 1]
-        out[i] += v[:, 2] * bary[:, 2]
+    """(3, n) per channel, the values at the three corners (3, 3, U) of the points'
+    triangles (``slot`` in U) blended by the barycentrics (n, 3)."""
+    out = np.empty((3, len(slot)), dtype=np.float32)
+    for k in range(3):
+        out[k] = np.take(corner_values[k, 0], slot) * bary[:, 0]
+        out[k] += np.take(corner_values[k, 1], slot) * bary[:, 1]
+        out[k] += np.take(corner_values[k, 2], slot) * bary[:, 2]
     return out
 
 
@@ -141,11 +155,18 @@ class Flat(_Mode):
         # A two-sided polygon seen from behind is lit on the side facing the eye.
         normal = np.where(np.einsum("ij,ij->i", normal, frame.eye - centroid)[:, None] < 0, -normal, normal)
         self.normal = np.ascontiguousarray(normal.T, dtype=np.float32)      # (3, polygons)
-        self.a, self.b = corner_terms(frame, centroid, normal, tri.polygon_object[used])
+        self.lights = corner_rgb(frame, centroid, normal, tri.polygon_object[used])      # (L, 3, polygons)
+        self.total = self.lights.sum(axis=0)
+
+    def _slot(self, pts):
+        return np.take(self.slot, np.take(self.frame.geometry.polygon, pts.source))
+
+    def normals(self, pts) -> np.ndarray:
+        return np.take(self.normal, self._slot(pts), axis=1).T
 
     def shade(self, pts) -> Shaded:
-        slot = np.take(self.slot, np.take(self.frame.geometry.polygon, pts.source))
-        normal = np.take(self.normal, slot, axis=1).T
-        a, b = np.take(self.a, slot, axis=1), np.take(self.b, slot, axis=1)
-        blocked = self._apply_pixel_shadows(pts, normal, a, b)
-        return self._shaded(pts, normal, a, b, blocked)
+        slot = self._slot(pts)
+        if self.frame.shadows.none and not self.frame.per_light:
+            return self._shaded(pts, [np.take(self.total, slot, axis=1)], None)
+        lights = np.take(self.lights, slot, axis=2)
+        return self._shaded(pts, lights, self._pixel_shadows(pts, lights))
