@@ -42,12 +42,13 @@ def render(scene: Scene, hsr: str = "zbuffer", shading: str = "phong", shadows: 
         warnock, abuffer, backface), or ``"auto"`` for the cheapest method exact for the
         scene (``raster.choose``; the choice and its reason are in ``stats["choice"]``).
     shading : ``"flat"``, ``"gouraud"``, ``"phong"``, or ``"auto"`` (as for ``hsr``).
-    shadows : a name in ``raster.shadows.SHADOWS``: ``"none"``.
+    shadows : a name in ``raster.shadows.SHADOWS``: ``"none"``, ``"map"`` (shadow maps).
     per_light : also return each light's contribution (``Image.per_light``).
     options : keyword options of the chosen method or shadow method, e.g.
         ``split_intersections`` (scanline: False keeps the textbook method that compares
         depths once per span and fails on interpenetrating polygons) and
-        ``max_fragments`` (abuffer: refuse scenes with more fragments than this).
+        ``max_fragments`` (abuffer: refuse scenes with more fragments than this); every
+        option is listed below.
     """
     if not isinstance(scene, Scene):
         raise SceneError(f"render: expected a raster.Scene, got {type(scene).__name__}")
@@ -79,10 +80,22 @@ def render(scene: Scene, hsr: str = "zbuffer", shading: str = "phong", shadows: 
     else:
         _composite(frame, fragments, shade, out)
     stats = {"triangles": scene.triangle_count, "culled": geometry.culled, "clipped": geometry.clipped,
-             "drawn": len(geometry), "hsr": hsr, "shading": shading, "shadows": shadows, **fragments.stats}
+             "drawn": len(geometry), "hsr": hsr, "shading": shading, "shadows": shadows, **fragments.stats,
+             **getattr(frame.shadows, "stats", {})}
     if choice is not None:
         stats["choice"] = choice
     return out.image(scene, fragments, geometry, stats)
+
+
+def _options_doc() -> str:
+    """The keyword options of every method and shadow method, from their ``options``."""
+    lines = [f"    {key} ({kind}={owner.name!r}): {doc}" for kind, owners in (("hsr", hsr_methods.METHODS.values()),
+                                                                            ("shadows", shadow_methods.SHADOWS.values()))
+             for owner in owners for key, doc in owner.options.items()]
+    return "\n    Options\n    -------\n" + "\n".join(lines) + "\n"
+
+
+render.__doc__ += _options_doc()
 
 
 def _route(options, method, shadow_method):

@@ -35,7 +35,7 @@ def test_zbuffer_ids_and_depth_match_a_ray_caster():
 
 @pytest.mark.parametrize("kwargs, message", [
     ({"hsr": "painter"}, "render hsr"), ({"shading": "toon"}, "render shading"),
-    ({"shadows": "map"}, "render shadows"),
+    ({"shadows": "raytrace"}, "render shadows"),
 ])
 def test_bad_options_are_named(kwargs, message):
     with pytest.raises(raster.SceneError, match=message):

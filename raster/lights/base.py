@@ -67,6 +67,18 @@ class Light:
         """The light's samples at world points (n, 3)."""
         raise NotImplementedError
 
+    def shadow_frustum(self) -> dict | None:
+        """The view a shadow map of this light needs, or None (the default).
+
+        None: the light shines every way from each sample's ``origin``, so a shadow map is
+        a cube of six views around it (or an orthographic view along ``direction`` for a
+        light at infinity). A light that shines into a cone returns the perspective view
+        that holds it, ``{"eye", "target", "up", "fov"}`` as for :class:`raster.Camera`
+        (``fov`` in degrees across the square map); the map is made from each sample's
+        origin with that view's direction.
+        """
+        return None
+
     def twin(self, plugins: str) -> dict | None:
         """The Mitsuba emitter dictionary that reproduces this light.
 

@@ -8,7 +8,8 @@ instance's ``blocked(light_index, samples, points, normal)`` gives the blocked f
 (S, n) float32 of each of the light's samples (:class:`raster.lights.LightSamples`) at
 a block of surface points (:class:`raster.surface.SurfacePoints`, with their image
 coordinates) whose shading normals are ``normal`` (n, 3), and ``none`` is True when it
-never blocks anything (so that callers skip sampling). :data:`SHADOWS`
+never blocks anything (so that callers skip sampling); a ``stats`` dictionary, where
+a method has one, joins the image's statistics. :data:`SHADOWS`
 maps each ``shadows=`` name to its class; a new method is one module and one
 :func:`register` call.
 """
@@ -16,6 +17,7 @@ maps each ``shadows=`` name to its class; a new method is one module and one
 from __future__ import annotations
 
 from ..errors import SceneError
+from .map import ShadowMap, TransparentOccluderWarning
 from .none import NoShadows
 
 SHADOWS: dict[str, type] = {}
@@ -35,5 +37,6 @@ def get(name) -> type:
 
 
 register(NoShadows)
+register(ShadowMap)
 
-__all__ = ["NoShadows", "SHADOWS", "get", "register"]
+__all__ = ["NoShadows", "SHADOWS", "ShadowMap", "TransparentOccluderWarning", "get", "register"]
