@@ -230,6 +230,17 @@ def test_shadowed_radiance_matches_mitsubas_shadowed_reference(name, mitsuba_ref
     assert np.median(np.abs(img.rgb[dark] - ref.unshadowed[dark]) / ref.unshadowed[dark]) > 0.5
 
 
+@pytest.mark.parametrize("hsr, shading", [("scanline", "flat"), ("warnock", "gouraud"), ("abuffer", "phong")])
+def test_every_visibility_method_and_shading_mode_gets_the_same_shadows(hsr, shading):
+    """The maps depend on the scene and the lights only; the points come from visibility
+    (the same for every method at the pixel centres) and the facing test from the mode's
+    normal (the face normal everywhere on this scene of flat polygons)."""
+    scene = _scene("shadow_box")
+    img = raster.render(scene, hsr=hsr, shading=shading, shadows="map")
+    assert np.array_equal(img.shadow, _render(scene).shadow)
+    assert img.shadow.sum() > 300
+
+
 # ----------------------------------------------------------------------------- the method's parts
 
 

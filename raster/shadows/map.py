@@ -251,11 +251,16 @@ class _Cube:
     def blocked(self, points, texels):
         v = points - self.origin
         axis = np.argmax(np.abs(v), axis=1)
-        face = 2 * axis + (np.take_along_axis(v, axis[:, None], axis=1)[:, 0] < 0)
+        face = (2 * axis + (np.take_along_axis(v, axis[:, None], axis=1)[:, 0] < 0)).astype(np.int8)
+        order = np.argsort(face, kind="stable")            # the points face by face
+        ends = np.cumsum(np.bincount(face, minlength=6))
+        points, texels = points[order], texels[order]
+        by_face = np.empty(len(points))
+        for f in np.flatnonzero(np.diff(ends, prepend=0)):
+            part = slice(ends[f - 1] if f else 0, ends[f])
+            by_face[part] = self.faces[f].blocked(points[part], texels[part])
         out = np.empty(len(points))
-        for f in np.unique(face):
-            rows = np.flatnonzero(face == f)
-            out[rows] = self.faces[f].blocked(points[rows], texels[rows])
+        out[order] = by_face
         return out
 
 
