@@ -14,10 +14,10 @@ Views, for each light sample (``LightSamples.origin``; the light is never asked 
 * a light whose :meth:`raster.lights.Light.shadow_frustum` gives a view: one perspective
   map with that view's field and direction from each sample's origin;
 * any other sample with an origin (a point light's one): a cube of six 90-degree
-  perspective maps around it. The outer ``r + 1`` texels on every side of a face (``r``
-  the filter's radius) lie beyond its 90 degrees, so a point is looked up in the face of
-  its dominant axis and all its taps lie in that face: a seam needs no neighbouring face.
-  A face is drawn when a point first needs it;
+  perspective maps around it. The outer ``k // 2 + 1`` texels on every side of a face
+  (``k`` the filter's width) lie beyond its 90 degrees, so a point is looked up in the
+  face of its dominant axis and all its taps lie in that face: a seam needs no
+  neighbouring face. A face is drawn when a point first needs it;
 * a sample at infinity (origin None): an orthographic map along the light's direction,
   fitted to the triangles the camera sees (an occluder of a visible point projects
   inside their extent). The Z-buffer interpolates ``1/z`` linearly over the image,
@@ -25,7 +25,11 @@ Views, for each light sample (``LightSamples.origin``; the light is never asked 
   light is itself linear over the image. So the map gives the Z-buffer ``z' = 1/(D - d)``
   at the vertices, with ``D`` beyond the scene's farthest point: ``1/z' = D - d`` is
   linear over the image exactly, ``z'`` grows with ``d`` (the nearest surface still wins)
-  and the map keeps ``d = D - 1/z'``.
+  and the map keeps ``d = D - 1/z'``. Its triangles get the same back-face rule, with the
+  light's direction for ``V``, and need no near plane.
+
+Depths are float64 throughout; the Z-buffer's keys round them by less than 1e-10 relative
+for up to a million triangles, far below a bias of a texel.
 
 Which surfaces occlude: every object, through the same preparation as for the camera,
 closed meshes one-sided (the light sees their front faces) and open surfaces two-sided.
@@ -40,7 +44,8 @@ a map keeps one depth per texel, not the product of k_t along the ray.
 
 The depth test at a point P: with ``w`` the size of a texel at P (world units: camera z
 over the focal length in a perspective map, constant in an orthographic one) and
-``theta`` the angle between P's geometric normal and the direction to the light, P is
+``theta`` the angle between P's geometric normal (the plane the map's depths come from)
+and the direction to the light, P is
 blocked at a tap whose stored depth is nearer than P's by more than
 
     bias = w (map_bias + map_slope_bias (1 + r) tan(theta)),    tan(theta) <= MAX_SLOPE.
@@ -48,11 +53,13 @@ blocked at a tap whose stored depth is nearer than P's by more than
 The map holds depths at texel centres, and a plane tilted by ``theta`` changes depth by
 ``w tan(theta)`` per texel: a point that reads its own surface part of a texel away needs
 the slope term, and the taps of a filter of radius ``r = (k - 1) / 2`` texels read it
-``r`` texels further. The constant covers curved (faceted) surfaces. Too little bias
+``r`` texels further. The constant covers where the neighbouring texel sees another
+surface: the next facet of a curved surface, the wall at a concave corner. Too little bias
 shows as acne (false shadow on lit surfaces), too much as peter-panning (shadows pulled
 away from where occluders touch). Percentage-closer filtering (``map_filter = k``): the
 ``k x k`` texels whose centres are nearest P are tested, and the blocked fraction is the
-share of them in shadow.
+share of them in shadow. ``stats``: ``shadow_maps`` and ``shadow_map_texels`` drawn,
+``shadow_map_transparent``.
 
 Points whose shading normal faces away from the light (N.L <= 0, the normal the shading
 mode lights with) are not marked: the model leaves them unlit anyway. Points outside a
@@ -178,13 +185,13 @@ class ShadowMap:
         return Camera(eye, eye + forward, up, widened, (res, res), near=NEAR * self.diagonal)
 
     def _test(self, depth_map, u, v, depth, bias, valid):
-        """Blocked fraction (n,) of k x k taps around image points (u, v) of a depth map, for points
-        at ``depth`` with ``bias`` (world units), where ``valid``."""
+        """Blocked fraction (n,) of k x k taps around image points (u, v) (finite) of a depth map,
+        for points at ``depth`` with ``bias`` (world units), where ``valid``."""
         k = self.filter
         height, width = depth_map.shape
         flat = depth_map.reshape(-1)
-        x0 = np.floor(np.where(valid, u, 0) - (k - 1) / 2).astype(np.int64)
-        y0 = np.floor(np.where(valid, v, 0) - (k - 1) / 2).astype(np.int64)
+        x0 = np.floor(u - (k - 1) / 2).astype(np.int64)
+        y0 = np.floor(v - (k - 1) / 2).astype(np.int64)
         limit = depth - bias
         count = np.zeros(len(u), dtype=np.int64)
         for dy in range(k):
@@ -279,8 +286,9 @@ class _Orthographic(_DepthMap):
         seen = (geometry.view.eye + geometry.camera[used] @ geometry.view.rotation).reshape(-1, 3) @ self.frame.T
         self.low = seen[:, :2].min(axis=0)
         extent = seen[:, :2].max(axis=0) - self.low
-        self.scale = (owner.resolution - 2 * owner.margin) / max(float(extent.max()), 1e-12 * owner.diagonal)
-        width, height = np.ceil(extent * self.scale).astype(int) + 2 * owner.margin
+        inner = owner.resolution - 2 * owner.margin
+        self.scale = inner / max(float(extent.max()), 1e-12 * owner.diagonal)
+        width, height = np.minimum(np.ceil(extent * self.scale), inner).astype(int) + 2 * owner.margin
         self.shape = (int(height), int(width))
         self.far = float((owner.scene.triangles.world.reshape(-1, 3) @ self.frame[2]).max()) + owner.diagonal
 
