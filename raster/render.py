@@ -95,7 +95,8 @@ def _options_doc() -> str:
     return "\n    Options\n    -------\n" + "\n".join(lines) + "\n"
 
 
-render.__doc__ += _options_doc()
+if render.__doc__:                      # None under python -OO
+    render.__doc__ += _options_doc()
 
 
 def _route(options, method, shadow_method):
