@@ -124,9 +124,8 @@ def test_zero_bias_acnes_the_grazing_floor_and_fails_the_comparison(mitsuba_refe
     print(_line("grazing, default bias", default))
     print(_line("grazing, no bias", bare))
     assert bare["agreement"] < AGREEMENT
-    # Measured: about 48 % of the compared floor falsely shadowed (6,400 of 13,241 pixels).
-    assert bare["false"] > 0.3 * bare["pixels"]
-    assert bare["false"] > 100 * max(default["false"], 1)
+    assert bare["false"] > 0.3 * bare["pixels"]                     # measured 48 %
+    assert bare["false"] > 500 * max(default["false"], 1)           # measured 6,400 against 3
     floor = bare["compared"] & (ref.object_id == [o.name for o in scene.objects].index("floor"))
     assert bare["false_mask"][floor].mean() > 0.4                 # the grazing floor shadows itself
 
@@ -223,7 +222,7 @@ def test_shadowed_radiance_matches_mitsubas_shadowed_reference(name, mitsuba_ref
     print(f"{name}: {agreed.sum()} of {same.sum()} pixels, relative error mean {rel.mean():.2e}, "
           f"p99 {np.quantile(rel, 0.99):.2e}, max {rel.max():.2e}")
     assert agreed.sum() > 0.99 * same.sum()
-    assert rel.mean() < 1e-5 and np.quantile(rel, 0.99) < 1e-4
+    assert rel.mean() < 1e-6 and np.quantile(rel, 0.99) < 5e-6      # measured <= 1.6e-7 and 9.5e-7
     # The shadows matter: the unshadowed reference is far off on the shadowed pixels.
     dark = agreed & lit & (ref.shadow[..., 0] == 1)
     assert dark.sum() > 300
@@ -270,7 +269,7 @@ def test_the_orthographic_map_stores_the_planes_exact_depth():
     d = -(start @ normal) / (travel @ normal)                # where the ray meets the plane
     error = np.abs(depth[rows, cols] - d)
     print(f"orthographic depth: max error {error.max():.2e} (scene size {shadows.diagonal:.2f})")
-    assert error.max() < 1e-12 * shadows.diagonal
+    assert error.max() < 5e-15 * shadows.diagonal                  # measured 5.5e-16 of it
 
 
 class _TwoBulbs(raster.Light):
