@@ -23,6 +23,7 @@ def parse_size(text: str) -> tuple[int, int]:
 def build_parser() -> argparse.ArgumentParser:
     from .hsr import METHODS
     from .shading import SHADING
+    from .shadows import SHADOWS
 
     parser = argparse.ArgumentParser(prog="raster", description="Classic hidden-surface and illumination "
                                      "methods in NumPy; writes linear OpenEXR.")
@@ -40,6 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--shading", default="phong", choices=list(SHADING) + ["auto"],
                         help="flat: one evaluation per polygon; gouraud: vertex intensities interpolated; "
                         "phong: normals interpolated, model per pixel (default); 'auto': the cheapest exact")
+    render.add_argument("--shadows", default="none", choices=list(SHADOWS),
+                        help="none (default); volume: Crow's shadow volumes, exact for polygons")
     render.add_argument("--size", type=parse_size, metavar="WxH",
                         help="image size in pixels, overriding the scene's camera size")
     render.add_argument("--preview", metavar="PNG", help="also write an sRGB PNG preview")
@@ -86,11 +89,12 @@ def _render(args) -> int:
     if args.size:
         scene = scene.with_size(args.size)
     start = time.perf_counter()
-    img = render(scene, hsr=args.hsr, shading=args.shading)
+    img = render(scene, hsr=args.hsr, shading=args.shading, shadows=args.shadows)
     elapsed = time.perf_counter() - start
     write_exr(args.output, img)
     w, h = img.size
-    print(f"{args.scene}: {w}x{h}, hsr={img.stats['hsr']}, shading={img.stats['shading']}, {elapsed:.3f} s "
+    print(f"{args.scene}: {w}x{h}, hsr={img.stats['hsr']}, shading={img.stats['shading']}, "
+          f"shadows={img.stats['shadows']}, {elapsed:.3f} s "
           f"-> {args.output}")
     if "choice" in img.stats:
         choice = img.stats["choice"]

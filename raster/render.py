@@ -42,12 +42,15 @@ def render(scene: Scene, hsr: str = "zbuffer", shading: str = "phong", shadows: 
         warnock, abuffer, backface), or ``"auto"`` for the cheapest method exact for the
         scene (``raster.choose``; the choice and its reason are in ``stats["choice"]``).
     shading : ``"flat"``, ``"gouraud"``, ``"phong"``, or ``"auto"`` (as for ``hsr``).
-    shadows : a name in ``raster.shadows.SHADOWS``: ``"none"``.
+    shadows : a name in ``raster.shadows.SHADOWS``: ``"none"``, or ``"volume"`` (Crow's
+        shadow volumes, exact for polygons; transparent occluders pass k_t of the light).
     per_light : also return each light's contribution (``Image.per_light``).
     options : keyword options of the chosen method or shadow method, e.g.
         ``split_intersections`` (scanline: False keeps the textbook method that compares
-        depths once per span and fails on interpenetrating polygons) and
-        ``max_fragments`` (abuffer: refuse scenes with more fragments than this).
+        depths once per span and fails on interpenetrating polygons),
+        ``max_fragments`` (abuffer: refuse scenes with more fragments than this) and
+        ``silhouettes`` (volume: False extrudes every edge of every light-facing polygon,
+        each polygon's own shadow volume, instead of the silhouette edges only).
     """
     if not isinstance(scene, Scene):
         raise SceneError(f"render: expected a raster.Scene, got {type(scene).__name__}")

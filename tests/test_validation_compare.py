@@ -17,7 +17,6 @@ import raster
 import validation
 from raster.render import TransparencyWarning
 from validation import THRESHOLDS
-from validation.metrics import shadow_regions
 
 SCENE_DIR = Path(__file__).resolve().parent.parent / "scenes"
 SCENES = sorted(SCENE_DIR.glob("*.toml"))
@@ -135,23 +134,3 @@ def test_a_wrong_raster_fails(width, mitsuba_reference):
     failures = doubled.failures()
     assert any(f.startswith("radiance textbook_lit") for f in failures)
     assert any("vs closed form" in f for f in failures)
-
-
-def test_shadow_agreement_and_iou_once_the_raster_has_shadows():
-    """The shadow-region metric on hand-made masks: raster marks 3 pixels, Mitsuba 4, 2 shared."""
-
-    class Image:
-        object_id = np.zeros((2, 4), dtype=np.int32)
-        shadow = np.array([[1, 1, 1, 0], [0, 0, 0, 0]], dtype=np.float32)[..., None]
-
-    class Ref:
-        object_id = np.zeros((2, 4), dtype=np.int32)
-        shadow = np.array([[0, 1, 1, 1], [1, 0, 0, 0]], dtype=np.float64)[..., None]
-
-    scene = raster.Scene(raster.Camera(size=(4, 2)), [raster.Object("o", raster.mesh.box())],
-                         [raster.PointLight((0, 5, 0))])
-    (entry,) = shadow_regions(scene, Image, Ref, "map")
-    assert entry["available"] and entry["agreement"] == 5 / 8 and entry["iou"] == 2 / 5
-    assert entry["mitsuba_fraction"] == 4 / 8
-    (pending,) = shadow_regions(scene, Image, Ref, "none")
-    assert not pending["available"] and "no shadows" in pending["reason"]

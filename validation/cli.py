@@ -13,6 +13,7 @@ def build_parser() -> argparse.ArgumentParser:
     from raster.cli import parse_size
     from raster.hsr import METHODS
     from raster.shading import SHADING
+    from raster.shadows import SHADOWS
 
     parser = argparse.ArgumentParser(prog="validation", description="Check the raster renderer against Mitsuba 3.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -25,6 +26,9 @@ def build_parser() -> argparse.ArgumentParser:
                          help="raster hidden-surface method (default zbuffer; auto: the cheapest exact one)")
     compare.add_argument("--shading", default="phong", choices=list(SHADING) + ["auto"],
                          help="raster shading mode (default phong, which Mitsuba's interpolated normals reproduce)")
+    compare.add_argument("--shadows", default="none", choices=list(SHADOWS),
+                         help="raster shadow method (default none); with shadows the shadow regions are compared "
+                         "and the radiance against Mitsuba's shadowed reference")
     compare.add_argument("--size", type=parse_size, metavar="WxH", help="image size, overriding the scene's")
     compare.add_argument("--report", metavar="DIR", help="write index.html, PNG images and the falloff plot here")
     compare.add_argument("--exposure", type=float, default=0.0, help="preview exposure in stops (default 0)")
@@ -56,7 +60,7 @@ def _compare(args) -> int:
     scene = load_scene(args.scene)
     if args.size:
         scene = scene.with_size(args.size)
-    result = compare(scene, hsr=args.hsr, shading=args.shading)
+    result = compare(scene, hsr=args.hsr, shading=args.shading, shadows=args.shadows)
     for name, value in result.table():
         print(f"{name}: {value}")
     if args.report:

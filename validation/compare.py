@@ -7,13 +7,19 @@ Three comparisons (DESIGN §6) and a full-image one:
   the threshold applies to the determinate agreement (ties left out: pixel centres on
   an edge or between coplanar surfaces, which geometry does not decide) and there must
   be no error;
-* shadow regions: per light, agreement and IoU of the shadowed pixels once the raster
-  draws shadows; until then the Mitsuba shadow fraction, marked not available;
+* shadow regions: per light, on the visible points that face it, the raster's blocked
+  fractions against Mitsuba's shadow rays: agreement, IoU of the shadowed sets, and each
+  disagreement a false or missed shadow, a boundary tie (within a pixel of Mitsuba's
+  shadow edge) or an error; the determinate agreement (ties left out) must reach
+  ``shadow_agreement`` and, for ``shadows="volume"`` (exact for polygons), there must be
+  no error (``shadow_errors_<method>`` bounds a method's errors). With ``shadows="none"``
+  the Mitsuba shadow fraction, marked not available;
 * radiometric falloff: each light's radiance along lines across lit planar patches,
   raster against Mitsuba against the closed form;
 * full-image relative error on pixels lit by every light and away from id edges, against
   the textbook plugins (``textbook_lit``; ``textbook_all`` widens it to every comparable
-  pixel off the terminator);
+  pixel off the terminator); when the raster draws shadows the reference is
+  ``Reference.shadowed`` and pixels within a pixel of a shadow edge are left out;
 * the physically based cross-check (``physical``): each light that has a physical twin
   (inverse-square point, directional), alone, on the diffuse objects (k_s = 0) it lights,
   raster against Mitsuba's ``diffuse`` + ``point`` (``pi I_l``) / ``directional``.
@@ -41,6 +47,8 @@ THRESHOLDS = {
     "radiance_p99": 1e-3,              # 99th percentile of the same
     "falloff_vs_mitsuba": 1e-4,        # max relative error along every profile
     "falloff_vs_closed_form": 1e-5,
+    "shadow_agreement": 0.999,         # shadow agreement on the points that are not boundary ties
+    "shadow_errors_volume": 0,         # shadow errors allowed to shadows="volume" (exact for polygons)
 }
 
 
@@ -65,9 +73,9 @@ class Comparison:
 
     scene, options : what was compared (``options`` are the raster's render options).
     raster : the raster's :class:`raster.Image`; reference : the textbook
-    :class:`validation.Reference` (unshadowed local model); physical : the physically
-    based reference, or None when the scene has no diffuse object or a light with no
-    physical twin.
+    :class:`validation.Reference` (its ``shadowed`` radiance is compared when the raster
+    draws shadows, else ``unshadowed``); physical : the physically based reference, or None
+    when the scene has no diffuse object or a light with no physical twin.
     visibility, shadows, radiance : metric dictionaries; falloff : list of
     :class:`validation.metrics.Profile`; masks : the (H, W) masks the radiance used;
     variant : the Mitsuba variant; exemption : why radiance thresholds do not apply, or None.
@@ -88,9 +96,19 @@ class Comparison:
     notes: list = field(default_factory=list)
 
     @property
+    def shadowed(self) -> bool:
+        """Whether the raster drew shadows (and so is compared with shadowed references)."""
+        return self.options["shadows"] != "none"
+
+    @property
+    def expected(self) -> np.ndarray:
+        """(H, W, 3) the textbook reference's radiance the raster is compared with."""
+        return self.reference.shadowed if self.shadowed else self.reference.unshadowed
+
+    @property
     def difference(self) -> np.ndarray:
-        """(H, W, 3) raster minus the textbook reference."""
-        return self.raster.rgb.astype(np.float64) - self.reference.rgb
+        """(H, W, 3) raster minus the textbook reference (:attr:`expected`)."""
+        return self.raster.rgb.astype(np.float64) - self.expected
 
     def failures(self, thresholds=None) -> list[str]:
         """One line per threshold missed (empty: the comparison passes)."""
@@ -101,6 +119,17 @@ class Comparison:
             out.append(f"object-id agreement {v['determinate_agreement']:.6f} < {t['id_agreement']} (ties left out)")
         if v["errors"]:
             out.append(f"{v['errors']} visibility errors (disagreements that are neither edge nor depth ties)")
+        allowed = t.get(f"shadow_errors_{self.options['shadows']}")
+        for s in self.shadows:
+            if not s["available"]:
+                continue
+            where = f"shadow region light {s['light']}"
+            if s["determinate_agreement"] is not None and s["determinate_agreement"] < t["shadow_agreement"]:
+                out.append(f"{where}: agreement {s['determinate_agreement']:.6f} < {t['shadow_agreement']} "
+                           "(boundary ties left out)")
+            if allowed is not None and s["errors"] > allowed:
+                out.append(f"{where}: {s['errors']} shadow errors ({s['false_shadow']['errors']} false, "
+                           f"{s['missed_shadow']['errors']} missed) > {allowed}")
         if self.exemption:
             return out
         for name, stats in self.radiance.items():
@@ -138,7 +167,11 @@ class Comparison:
                  f"p99 {_num(v['depth_p99_relative'])}, max {_num(v['depth_max_relative'])}")]
         for s in self.shadows:
             if s["available"]:
-                value = f"agreement {_pct(s['agreement'])}, IoU {s['iou']:.4f}"
+                value = (f"agreement {_pct(s['agreement'])} of {s['pixels']} light-facing pixels, "
+                         f"{_pct(s['determinate_agreement'])} of those that are not ties; IoU {s['iou']:.4f}; "
+                         f"false shadow {s['false_shadow']['ties']} ties / {s['false_shadow']['errors']} errors, "
+                         f"missed shadow {s['missed_shadow']['ties']} ties / {s['missed_shadow']['errors']} errors; "
+                         f"largest fraction difference {s['max_difference']:.3g}")
             else:
                 value = f"not available ({s['reason']}); Mitsuba shadow fraction {100 * s['mitsuba_fraction']:.2f} %"
             rows.append((f"shadow region, light {s['light']}", value))
@@ -182,7 +215,8 @@ def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, 
     raster_scene : the scene the raster renders, by default ``scene`` (pass a modified
         one to check that a wrong raster is caught).
     reference, physical : precomputed references (e.g. from the cache); rendered if None.
-    render_options : keyword options of :func:`raster.render` (hsr, shading, shadows).
+    render_options : keyword options of :func:`raster.render` (hsr, shading, shadows and
+        their options). With shadows the radiance is compared with ``Reference.shadowed``.
     """
     from .reference import reference as make_reference
     from .variant import chosen
@@ -196,8 +230,9 @@ def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, 
         raise SceneError(f"compare: raster_scene size {raster_scene.camera.size} differs from {scene.camera.size}")
     image = raster.render(raster_scene, per_light=True, **render_options)
     # The methods actually used ("auto" resolved by the raster).
-    options = {"hsr": image.stats["hsr"], "shading": image.stats["shading"], "shadows": "none",
-               **{k: v for k, v in render_options.items() if k not in ("hsr", "shading")}}
+    options = {"hsr": image.stats["hsr"], "shading": image.stats["shading"], "shadows": image.stats["shadows"],
+               **{k: v for k, v in render_options.items() if k not in ("hsr", "shading", "shadows")}}
+    shadowed = options["shadows"] != "none"
     geometry = image.geometry
     ref = reference if reference is not None else make_reference(scene)
     gaps = physical_gaps(scene)
@@ -211,8 +246,8 @@ def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, 
         physical = make_reference(scene, plugins="physical")
 
     vis = metrics.visibility(scene, geometry, geometry if raster_scene is scene else prepare(scene), image, ref)
-    masks = metrics.comparable(scene, image, ref)
-    error = metrics.relative_error(image.rgb, ref.rgb)
+    masks = metrics.comparable(scene, image, ref, shadowed)
+    error = metrics.relative_error(image.rgb, ref.shadowed if shadowed else ref.unshadowed)
     singles = [image.per_light[:, :, i] for i in range(len(raster_scene.lights))]
     radiance = {
         "textbook_lit": metrics.summarize(error[masks["away"] & masks["lit"]]),
@@ -220,8 +255,8 @@ def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, 
         "physical": None,
     }
     if physical is not None and diffuse.any() and twins:
-        radiance["physical"] = metrics.physical_errors(scene, singles, physical, masks, diffuse, twins)
-    profiles = metrics.falloff(scene, geometry, image, ref, singles, masks)
+        radiance["physical"] = metrics.physical_errors(scene, singles, physical, masks, diffuse, twins, shadowed)
+    profiles = metrics.falloff(scene, geometry, image, ref, singles, masks, shadowed)
     return Comparison(scene=scene, options=options, raster=image, reference=ref, physical=physical, visibility=vis,
                       shadows=metrics.shadow_regions(scene, image, ref, options["shadows"]), radiance=radiance,
                       falloff=profiles, masks=masks, variant=chosen().variant,

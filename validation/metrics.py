@@ -12,11 +12,19 @@ Conventions
   convention (the raster's lowest triangle index, Mitsuba's traversal order). Any other
   disagreement is an error. The *determinate agreement* leaves the ties out: the
   fraction of the pixels that geometry decides on which both images agree.
-* A light *lights* a pixel when the reference's shadow ray reaches it and the shading
-  normal faces it by more than :data:`LIT_COSINE` (``N.L > 1e-4``): the band around the
-  terminator, where the specular term jumps from zero, is not compared.
+* A light *lights* a pixel when the reference's shadow ray reaches it unblocked and the
+  shading normal faces it by more than :data:`LIT_COSINE` (``N.L > 1e-4``): the band around
+  the terminator, where the specular term jumps from zero, is not compared.
 * *Near an id edge*: some pixel of the 3 x 3 neighbourhood shows another object in
   either image.
+* Shadow regions are compared per light on the visible points that face it by their
+  geometric normal (turned to the eye on two-sided surfaces) where both images see the
+  same object. Blocked fractions within :data:`SHADOW_TOLERANCE` agree; a point is *in
+  shadow* when its fraction exceeds it. A disagreement is a *false shadow* (the raster
+  blocks more) or a *missed shadow* (less), and a *boundary tie* when it lies within a
+  pixel of the reference's shadow edge (some covered pixel of its 3 x 3 neighbourhood has
+  another reference fraction: the edge runs between them, where the raster's polygon
+  edges and Mitsuba's float32 rays may fall on either side), else an *error*.
 """
 
 from __future__ import annotations
@@ -28,6 +36,7 @@ import numpy as np
 EDGE_TIE_PIXELS = 1e-3
 LIT_COSINE = 1e-4
 DEPTH_TIE = 1e-5          # relative depth difference below which two surfaces are a tie
+SHADOW_TOLERANCE = 1e-5   # blocked fractions closer than this agree
 MAX_PATCHES = 2           # planar patches profiled per light
 MIN_PROFILE = 5           # fewest samples on a profile line
 
@@ -51,15 +60,20 @@ def summarize(errors: np.ndarray) -> dict:
             "max": float(np.max(errors))}
 
 
+def neighbours(image):
+    """The 3 x 3 neighbourhood of every pixel of ``image`` (H, W): nine (H, W) views, the
+    image's border repeated outside it."""
+    padded = np.pad(image, 1, mode="edge")
+    h, w = image.shape
+    return [padded[dy:dy + h, dx:dx + w] for dy in (0, 1, 2) for dx in (0, 1, 2)]
+
+
 def near_edges(*id_images) -> np.ndarray:
     """(H, W) True where the 3 x 3 neighbourhood holds more than one id in any image."""
     result = np.zeros(id_images[0].shape, dtype=bool)
     for ids in id_images:
-        padded = np.pad(ids, 1, mode="edge")
-        h, w = ids.shape
-        for dy in (0, 1, 2):
-            for dx in (0, 1, 2):
-                result |= padded[dy:dy + h, dx:dx + w] != ids
+        for other in neighbours(ids):
+            result |= other != ids
     return result
 
 
@@ -153,24 +167,77 @@ def visibility(scene, geometry, ref_geometry, image, ref) -> dict:
 # ----------------------------------------------------------------------------- shadows
 
 
+def geometric_cosines(scene, ref) -> np.ndarray:
+    """(H, W, L) N.L of every light at the reference's visible points with the geometric
+    normal of the triangle seen, turned to the eye on two-sided surfaces (0 on background)."""
+    g = source_index(scene, ref.object_id, ref.face)
+    tri = scene.triangles
+    normal = tri.face_normal[np.maximum(g, 0)]
+    behind = tri.two_sided[np.maximum(g, 0)] & (np.sum(normal * (scene.camera.eye - ref.position), axis=-1) < 0)
+    normal = np.where(behind[..., None], -normal, normal) * (g >= 0)[..., None]
+    return light_cosines(scene, ref.position, normal)
+
+
+def shadow_edge(fraction, covered) -> np.ndarray:
+    """(H, W) True within a pixel of the edge of the reference's blocked ``fraction`` (H, W):
+    some covered pixel of the 3 x 3 neighbourhood has a fraction that differs."""
+    values = np.where(covered, fraction, np.nan)
+    edge = np.zeros(fraction.shape, dtype=bool)
+    for other in neighbours(values):
+        edge |= np.abs(other - values) > SHADOW_TOLERANCE       # NaN (background) compares False
+    return edge
+
+
+#: Shadow classes of the ``kind`` map: not compared, agreement (lit, in shadow), false and
+#: missed shadows that are boundary ties, false and missed shadows that are errors.
+SHADOW_KINDS = ("not compared", "lit in both", "in shadow in both", "false shadow, boundary tie",
+                "missed shadow, boundary tie", "false shadow, error", "missed shadow, error")
+
+
 def shadow_regions(scene, image, ref, raster_shadows: str) -> list[dict]:
-    """Per light: the Mitsuba shadow fraction and, when the raster draws shadows, the
-    agreement and IoU of the shadowed sets (raster shadow >= 0.5) on pixels where both
-    see the same object."""
+    """Per light, the raster's shadow against Mitsuba's shadow rays (see the module docstring).
+
+    Each entry: ``light``; ``mitsuba_fraction``, the share of covered pixels Mitsuba finds in
+    shadow; ``available`` (False with ``shadows="none"``, with a ``reason``). When available:
+    ``pixels`` compared, ``agreement`` and ``determinate_agreement`` (boundary ties left out),
+    ``iou`` of the in-shadow sets, ``disagreements``, ``boundary_ties``, ``errors``,
+    ``false_shadow`` and ``missed_shadow`` ({"ties": n, "errors": n}), ``max_difference``
+    (largest |raster - Mitsuba| fraction compared) and ``kind``, an (H, W) int8 map indexing
+    :data:`SHADOW_KINDS`.
+    """
     covered = ref.object_id >= 0
     same = covered & (image.object_id == ref.object_id)
+    cos = geometric_cosines(scene, ref)
     result = []
     for i in range(len(scene.lights)):
-        mitsuba_blocked = ref.shadow[..., i] >= 0.5
-        entry = {"light": i, "mitsuba_fraction": float(np.mean(mitsuba_blocked[covered])) if covered.any() else 0.0}
+        theirs = ref.shadow[..., i]
+        entry = {"light": i, "mitsuba_fraction":
+                 float(np.mean(theirs[covered] > SHADOW_TOLERANCE)) if covered.any() else 0.0}
         if raster_shadows == "none":
             entry.update(available=False, reason="the raster draws no shadows (shadows='none')")
-        else:
-            raster_blocked = image.shadow[..., i] >= 0.5
-            a, b = raster_blocked[same], mitsuba_blocked[same]
-            union = np.count_nonzero(a | b)
-            entry.update(available=True, agreement=float(np.mean(a == b)) if a.size else None,
-                         iou=float(np.count_nonzero(a & b) / union) if union else 1.0)
+            result.append(entry)
+            continue
+        ours = image.shadow[..., i].astype(np.float64)
+        compared = same & (cos[..., i] > 0)
+        differ = compared & (np.abs(ours - theirs) > SHADOW_TOLERANCE)
+        false, tie = differ & (ours > theirs), differ & shadow_edge(theirs, covered)
+        a, b = compared & (ours > SHADOW_TOLERANCE), compared & (theirs > SHADOW_TOLERANCE)
+        kind = np.where(compared, np.where(b, 2, 1), 0).astype(np.int8)
+        kind[differ] = np.where(tie, np.where(false, 3, 4), np.where(false, 5, 6))[differ]
+        missed = differ & ~false
+        n = {key: int(np.count_nonzero(m)) for key, m in (
+            ("pixels", compared), ("union", a | b), ("both", a & b), ("differ", differ), ("ties", tie),
+            ("errors", differ & ~tie), ("false ties", false & tie), ("false errors", false & ~tie),
+            ("missed ties", missed & tie), ("missed errors", missed & ~tie))}
+        pixels, ties = n["pixels"], n["ties"]
+        entry.update(available=True, pixels=pixels,
+                     agreement=1.0 - n["differ"] / pixels if pixels else None,
+                     determinate_agreement=1.0 - n["errors"] / (pixels - ties) if pixels > ties else None,
+                     iou=n["both"] / n["union"] if n["union"] else 1.0, disagreements=n["differ"],
+                     boundary_ties=ties, errors=n["errors"],
+                     false_shadow={"ties": n["false ties"], "errors": n["false errors"]},
+                     missed_shadow={"ties": n["missed ties"], "errors": n["missed errors"]},
+                     max_difference=float(np.max(np.abs(ours - theirs)[compared])) if pixels else 0.0, kind=kind)
         result.append(entry)
     return result
 
@@ -178,32 +245,43 @@ def shadow_regions(scene, image, ref, raster_shadows: str) -> list[dict]:
 # ----------------------------------------------------------------------------- radiance
 
 
-def comparable(scene, image, ref) -> dict:
+def comparable(scene, image, ref, shadowed: bool = False) -> dict:
     """Masks (H, W) for the radiance comparisons.
 
     same : both see the same object and the same triangle.
-    away : ``same`` and not near an id edge.
+    away : ``same`` and not near an id edge, nor, when the raster draws shadows
+        (``shadowed``), within a pixel of any light's reference shadow edge.
     lit : every light lights the pixel (reference shadow rays and normals).
     terminator : some light grazes the surface (|N.L| <= LIT_COSINE).
     """
     same = (image.object_id == ref.object_id) & (image.face == ref.face) & (ref.object_id >= 0)
     away = same & ~near_edges(image.object_id, ref.object_id)
+    if shadowed:
+        for i in range(len(scene.lights)):
+            away &= ~shadow_edge(ref.shadow[..., i], ref.object_id >= 0)
     cos = light_cosines(scene, ref.position, ref.normal)
-    lit = np.all((cos > LIT_COSINE) & (ref.shadow < 0.5), axis=-1)
+    lit = np.all((cos > LIT_COSINE) & (ref.shadow <= SHADOW_TOLERANCE), axis=-1)
     terminator = np.any(np.abs(cos) <= LIT_COSINE, axis=-1)
     return {"same": same, "away": away, "lit": lit, "terminator": terminator}
 
 
-def physical_errors(scene, singles, physical, masks, diffuse, lights) -> dict:
+def physical_errors(scene, singles, physical, masks, diffuse, lights, shadowed: bool = False) -> dict:
     """Relative errors of each light's radiance alone, raster (``singles[i]``) against the
     physical reference's channel, on diffuse objects away from id edges where that light
-    lights the pixel; summarized over all (light, pixel) pairs."""
+    lights the pixel (``shadowed``: where it faces the pixel, the channel times the
+    reference's unblocked fraction); summarized over all (light, pixel) pairs."""
     cos = light_cosines(scene, physical.position, physical.normal)
     on_diffuse = (physical.object_id >= 0) & diffuse[np.maximum(physical.object_id, 0)]
     errors = []
     for i in lights:
-        mask = masks["away"] & on_diffuse & (cos[..., i] > LIT_COSINE) & (physical.shadow[..., i] < 0.5)
-        errors.append(relative_error(singles[i], physical.lights[..., i, :])[mask])
+        blocked = physical.shadow[..., i]
+        mask = masks["away"] & on_diffuse & (cos[..., i] > LIT_COSINE)
+        expected = physical.lights[..., i, :]
+        if shadowed:
+            expected = expected * (1 - blocked[..., None])
+        else:
+            mask &= blocked <= SHADOW_TOLERANCE
+        errors.append(relative_error(singles[i], expected)[mask])
     return summarize(np.concatenate(errors))
 
 
@@ -325,12 +403,13 @@ def planar_patches(geometry):
     return result
 
 
-def falloff(scene, geometry, image, ref, single_light_images, masks) -> list[Profile]:
+def falloff(scene, geometry, image, ref, single_light_images, masks, shadowed: bool = False) -> list[Profile]:
     """Profiles of each light's radiance along a row and a column across the most visible
     lit planar patches (:data:`MAX_PATCHES` per light).
 
     ``single_light_images`` are the raster's renders of the scene with only light i and no
-    ambient term; the Mitsuba side is the reference's per-light channel.
+    ambient term; the Mitsuba side is the reference's per-light channel. When they carry
+    shadows (``shadowed``), a profile takes the points the light reaches unblocked.
     """
     patches = planar_patches(geometry)
     if not patches:
@@ -343,6 +422,8 @@ def falloff(scene, geometry, image, ref, single_light_images, masks) -> list[Pro
     profiles = []
     for i, light in enumerate(scene.lights):
         usable = masks["away"] & (poly_raster == poly_ref) & (cos[..., i] > LIT_COSINE)
+        if shadowed:
+            usable &= ref.shadow[..., i] <= SHADOW_TOLERANCE
         counts = {p: int(np.count_nonzero(usable & (poly_ref == p))) for p in patches}
         ranked = sorted((p for p in counts if counts[p] >= MIN_PROFILE), key=lambda p: -counts[p])[:MAX_PATCHES]
         for p in ranked:

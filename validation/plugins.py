@@ -12,7 +12,11 @@ the integrator that makes the pixel-centre reference.
   so the pair gives exactly ``f(d) I_l [k_d (N.L) + k_s spec]``.
 * :class:`ReferenceIntegrator`: at each camera ray, every light evaluated in turn (no light
   selection, so no noise), shadow rays optional, the ambient term ``k_a I_a`` added as a
-  constant per object, and the per-pixel records as AOV channels.
+  constant per object, and the per-pixel records as AOV channels. A shadow ray passes
+  transparent surfaces (``k_t > 0``): it is traced on from each one it meets, each
+  multiplying what arrives by ``k_t`` (a closed transparent object once per passage, where
+  the ray leaves it: the model's one layer), an opaque one stopping it; the shadow channel
+  is the blocked fraction, 1 minus that product (0 or 1 with opaque occluders only).
 
 Both plugins are registered with :func:`register` once the variant is set.
 """
@@ -165,7 +169,8 @@ def _classes(mi):
     return TextbookBSDF, TextbookPointLight
 
 
-def reference_integrator(mi, *, eye, objects, lights, ambient, background, shadows):
+def reference_integrator(mi, *, eye, objects, lights, ambient, background, shadows, transmission=None,
+                         closed=None):
     """The pixel-centre reference integrator (see the module docstring).
 
     Parameters
@@ -177,11 +182,13 @@ def reference_integrator(mi, *, eye, objects, lights, ambient, background, shado
     ambient : (n_objects, 3) the constant term ``k_a I_a`` of each object.
     background : (3,) radiance of rays that hit nothing.
     shadows : whether the radiance channels honour the shadow rays.
+    transmission, closed : per object, in ``objects`` order, its k_t (default 0: opaque) and
+        whether it is closed (one layer per passage of a shadow ray); see the module docstring.
 
     AOV channels, in order: object_id (-1 = none), face (mesh triangle, -1 = none), depth
     (distance from the eye, 0 = none), position x y z, normal x y z (the shading normal
-    the textbook BSDF uses), then per light: shadow<i> (1 = the shadow ray is blocked) and
-    the light's contribution L<i>.r, L<i>.g, L<i>.b (never shadowed).
+    the textbook BSDF uses), then per light: shadow<i> (the blocked fraction of the shadow
+    ray, 1 = blocked) and the light's contribution L<i>.r, L<i>.g, L<i>.b (never shadowed).
     """
     import drjit as dr
 
@@ -191,11 +198,37 @@ def reference_integrator(mi, *, eye, objects, lights, ambient, background, shado
     background = mi.Color3f(np.asarray(background, dtype=np.float64))
     object_index = {name: k for k, name in enumerate(objects)}
     light_index = {name: k for k, name in enumerate(lights)}
+    transmission = [0.0] * len(objects) if transmission is None else [float(t) for t in transmission]
+    closed = [False] * len(objects) if closed is None else [bool(c) for c in closed]
 
     def same(si_shape, shape):
         if wide:
             return si_shape == mi.ShapePtr(shape)
         return si_shape is not None and si_shape == shape
+
+    def blocked_fraction(scene, si, ds, active):
+        """1 - the fraction of the light at ``ds.p`` that reaches ``si`` through the surfaces between."""
+        ray = si.spawn_ray_to(ds.p)
+        if not any(transmission):
+            return dr.select(scene.ray_test(ray, active), 1.0, 0.0)
+
+        def step(ray, passed, active):
+            hit = scene.ray_intersect(ray, active)
+            met = active & hit.is_valid()
+            factor = mi.Float(0.0)
+            for shape in scene.shapes():
+                k = object_index[shape.id()]
+                if transmission[k] > 0:
+                    on = same(hit.shape, shape)
+                    if closed[k]:                # one layer: k_t where the ray leaves the object
+                        on &= dr.dot(hit.n, ray.d) > 0
+                        factor = dr.select(same(hit.shape, shape), 1.0, factor)
+                    factor = dr.select(on, transmission[k], factor)
+            passed = dr.select(met, passed * factor, passed)
+            return hit.spawn_ray_to(ds.p), passed, met & (passed > 0)
+
+        _, passed, _ = dr.while_loop((ray, mi.Float(1.0), mi.Bool(active)), lambda ray, passed, active: active, step)
+        return 1.0 - passed
 
     class ReferenceIntegrator(mi.SamplingIntegrator):
         def __init__(self):
@@ -233,10 +266,10 @@ def reference_integrator(mi, *, eye, objects, lights, ambient, background, shado
                     continue                     # e.g. the constant environment: not a textbook light
                 ds, weight = emitter.sample_direction(si, mi.Point2f(0.5, 0.5), valid)
                 value = weight * bsdf.eval(ctx, si, si.to_local(ds.d), valid)
-                blocked = scene.ray_test(si.spawn_ray_to(ds.p), valid)
+                blocked = dr.select(valid, blocked_fraction(scene, si, ds, valid), 0.0)
                 contribution = dr.select(valid, mi.Color3f(value), mi.Color3f(0.0))
-                radiance += dr.select(blocked, mi.Color3f(0.0), contribution) if shadows else contribution
-                per_light[light_index[emitter.id()]] = (dr.select(valid & blocked, 1.0, 0.0), contribution)
+                radiance += (1.0 - blocked) * contribution if shadows else contribution
+                per_light[light_index[emitter.id()]] = (blocked, contribution)
             radiance = dr.select(valid, radiance, background)
             depth = dr.select(valid, dr.norm(si.p - eye), 0.0)
             face = dr.select(valid, mi.Float(si.prim_index), -1.0)

@@ -3,8 +3,9 @@
 :func:`reference` renders the scene once at the exact pixel centres with
 :func:`validation.plugins.reference_integrator`: object ids by ``scene.ray_intersect``
 (shapes mapped back to objects by ``shape.id()``), the face (``prim_index``), depth as
-the distance from the eye to ``si.p``, per-light shadow masks from shadow rays spawned
-at the visible points (``spawn_ray_to``), and radiance with or without those shadows.
+the distance from the eye to ``si.p``, per-light shadow fractions from shadow rays spawned
+at the visible points (``spawn_ray_to``, on through transparent surfaces), and radiance
+with or without those shadows.
 A k x k supersampled radiance (``spp = k*k``) is a second render; the records always
 come from the 1-spp one.
 
@@ -36,7 +37,8 @@ class Reference:
     face : (H, W) int32 triangle index in the object's mesh, -1 = background.
     depth : (H, W) distance from the eye to the visible point, inf = background.
     position, normal : (H, W, 3) the visible point and the shading normal used (0 = none).
-    shadow : (H, W, L) 1 where light i's shadow ray from the visible point is blocked.
+    shadow : (H, W, L) the blocked fraction of light i's shadow ray from the visible point:
+        1 behind an opaque occluder, ``1 - prod k_t`` behind transparent ones, 0 if it passes.
     settings : what made it (plugins, spp, shadows, variant).
     """
 
@@ -79,9 +81,11 @@ def _render(mi, scene, plugins, spp, shadows):
 
     mi_scene = mi.load_dict(to_mitsuba(scene, plugins=plugins, spp=spp))
     ambient = scene.materials["ka"] * scene.ambient
+    closed = [not o.two_sided for o in scene.objects]
     integrator = reference_integrator(mi, eye=scene.camera.eye, objects=[o.name for o in scene.objects],
                                       lights=[light_key(i) for i in range(len(scene.lights))], ambient=ambient,
-                                      background=scene.background, shadows=shadows)
+                                      background=scene.background, shadows=shadows,
+                                      transmission=scene.materials["kt"], closed=closed)
     image = np.array(mi.render(mi_scene, integrator=integrator, spp=spp), dtype=np.float64)
     expected = 3 + 9 + 4 * len(scene.lights)
     if image.shape[-1] != expected:

@@ -1,10 +1,14 @@
 """The comparison report: one folder with ``index.html``, its PNG images and the falloff plot.
 
-Images: the raster, the Mitsuba textbook reference (unshadowed, the raster's model) and
-the same with shadow rays, as sRGB previews (``raster.preview``); the signed difference
-raster - Mitsuba (mean over RGB) as a blue-white-red colour map scaled to its largest
-magnitude; the visibility map (grey = same object, yellow = edge tie, blue = depth tie,
-red = error, black = background in both). The falloff plot (matplotlib, Agg) shows each
+Images: the raster, the Mitsuba textbook reference it is compared with (unshadowed, or
+with shadow rays when the raster draws shadows) and, for an unshadowed raster, the
+reference with shadow rays too, as sRGB previews (``raster.preview``); the signed
+difference raster - Mitsuba (mean over RGB) as a blue-white-red colour map scaled to its
+largest magnitude; the visibility map (grey = same object, yellow = edge tie, blue = depth
+tie, red = error, black = background in both). When the raster draws shadows, per light
+its shadow mask beside Mitsuba's (grey = 1 - blocked fraction: white lit, black blocked;
+blue-grey = background) and their difference (:data:`SHADOW_COLOURS` by the classes of
+:data:`validation.metrics.SHADOW_KINDS`). The falloff plot (matplotlib, Agg) shows each
 profile's radiance along its image line (titles give the ranges of distance from the
 light and angle of incidence): raster, Mitsuba and the closed form, and their relative
 errors.
@@ -21,9 +25,15 @@ from raster import SceneError
 from raster.files import write_atomically
 from raster import write_png
 
-from .metrics import relative_error
+from .metrics import SHADOW_KINDS, relative_error
 
 VISIBILITY_COLOURS = np.array([[0.35, 0.35, 0.35], [1.0, 0.85, 0.0], [0.1, 0.35, 1.0], [1.0, 0.0, 0.0]])
+#: Per class of the shadow comparison (``SHADOW_KINDS``): not compared dark grey, lit in
+#: both light grey, in shadow in both mid grey, false / missed shadow boundary ties yellow /
+#: cyan, false / missed shadow errors red / blue.
+SHADOW_COLOURS = np.array([[0.12, 0.12, 0.12], [0.85, 0.85, 0.85], [0.45, 0.45, 0.45], [1.0, 0.85, 0.0],
+                           [0.0, 0.85, 0.85], [1.0, 0.0, 0.0], [0.1, 0.25, 1.0]])
+BACKGROUND_COLOUR = np.array([0.25, 0.3, 0.4])
 
 
 def _display_to_linear(rgb8_like):
@@ -52,6 +62,34 @@ def visibility_map(kind, raster_ids, reference_ids) -> np.ndarray:
     rgb = VISIBILITY_COLOURS[kind]
     rgb[(kind == 0) & (raster_ids < 0) & (reference_ids < 0)] = 0.0
     return rgb
+
+
+def shadow_mask(fraction, covered) -> np.ndarray:
+    """A blocked fraction (H, W) as display RGB: grey 1 - fraction, background blue-grey."""
+    rgb = np.repeat(1.0 - np.clip(fraction, 0.0, 1.0)[..., None], 3, axis=-1)
+    rgb[~covered] = BACKGROUND_COLOUR
+    return rgb
+
+
+def shadow_images(c) -> list:
+    """(file, caption, display RGB) of each light's raster and Mitsuba shadow masks and their
+    difference, for a comparison whose raster draws shadows."""
+    legend = ", ".join(f"{name} {kind}" for name, kind in zip(
+        ("dark grey", "light grey", "mid grey", "yellow", "cyan", "red", "blue"), SHADOW_KINDS))
+    images = []
+    for s in c.shadows:
+        if not s["available"]:
+            continue
+        i = s["light"]
+        images += [
+            (f"shadow_raster_{i}.png", f"light {i}: raster shadow ({c.options['shadows']}), white lit, black blocked",
+             shadow_mask(c.raster.shadow[..., i], c.raster.object_id >= 0)),
+            (f"shadow_mitsuba_{i}.png", f"light {i}: Mitsuba shadow rays", shadow_mask(c.reference.shadow[..., i],
+                                                                                    c.reference.object_id >= 0)),
+            (f"shadow_difference_{i}.png", f"light {i}: shadow difference on light-facing points: {legend}",
+             SHADOW_COLOURS[s["kind"]]),
+        ]
+    return images
 
 
 def falloff_plot(path, profiles) -> Path:
@@ -110,13 +148,16 @@ def write_report(comparison, directory, title: str = "scene", exposure: float = 
     diff_rgb, scale = difference_map(c.difference, c.masks["same"])
     images = [
         ("raster.png", "raster", c.raster.rgb, True),
-        ("mitsuba.png", "Mitsuba (textbook plugins, no shadows)", c.reference.rgb, True),
+        ("mitsuba.png", f"Mitsuba (textbook plugins, {'with shadow rays' if c.shadowed else 'no shadows'})",
+         c.expected, True),
         ("difference.png", f"raster - Mitsuba, mean RGB, blue -{scale:.2g} .. red +{scale:.2g} (scale from pixels "
                            "showing the same triangle)", diff_rgb, False),
         ("visibility.png", "visibility: grey same, yellow edge tie, blue depth tie, red error",
          visibility_map(c.visibility["kind"], c.raster.object_id, c.reference.object_id), False),
-        ("mitsuba_shadows.png", "Mitsuba with shadow rays", c.reference.shadowed, True),
     ]
+    if not c.shadowed:
+        images.append(("mitsuba_shadows.png", "Mitsuba with shadow rays", c.reference.shadowed, True))
+    images += [(name, caption, rgb, False) for name, caption, rgb in shadow_images(c)]
     for name, _, rgb, linear in images:
         write_png(directory / name, rgb if linear else _display_to_linear(rgb), exposure if linear else 0.0)
     falloff_plot(directory / "falloff.png", c.falloff)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from ..errors import SceneError
 from .none import NoShadows
+from .volume import ShadowVolumes
 
 SHADOWS: dict[str, type] = {}
 
@@ -35,5 +36,6 @@ def get(name) -> type:
 
 
 register(NoShadows)
+register(ShadowVolumes)
 
-__all__ = ["NoShadows", "SHADOWS", "get", "register"]
+__all__ = ["NoShadows", "SHADOWS", "ShadowVolumes", "get", "register"]
