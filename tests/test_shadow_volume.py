@@ -228,6 +228,7 @@ def test_silhouette_volumes_cast_the_same_shadow_as_every_polygons_own_volume(na
     assert np.array_equal(silhouettes.shadow, polygons.shadow)
 
 
+@pytest.mark.filterwarnings("ignore:invalid value encountered in scalar subtract")   # percentiles of inf errors
 def test_a_moved_occluder_fails_the_comparison(mitsuba_reference):
     """The slab overhead is out of view: moving it in the raster's scene changes the shadows only."""
     scene = sized(raster.load_scene(SCENE_DIR / "eye_in_shadow.toml"))

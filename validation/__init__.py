@@ -39,7 +39,9 @@ cross-check. ``I_l`` is a light's intensity, ``f(d)`` its attenuation.
 |                            | point by the reference integrator              | equals ``k_a I_a`` on unoccluded       |
 |                            |                                                | convex objects if ``k_a = k_d``        |
 | shadow factor ``s_i``      | shadow ray ``spawn_ray_to`` the light from the | same                                   |
-|                            | visible point; radiance with or without it     |                                        |
+|                            | visible point, traced on through transparent   |                                        |
+|                            | surfaces (each passes ``k_t``, a closed one    |                                        |
+|                            | once per passage); radiance with or without it |                                        |
 | depth                      | distance from ``si.p`` to the eye (rays and    | same                                   |
 |                            | ``si.t`` start on the near plane)              |                                        |
 | object id                  | ``shape.id()`` = the object's name, never      | same                                   |
