@@ -66,6 +66,22 @@ def test_every_disagreement_with_mitsubas_shadow_rays_is_a_boundary_tie(comparis
             assert s["iou"] >= 0.99
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("width", [97, 128, 200])
+@pytest.mark.parametrize("name", SCENES)
+def test_no_method_and_no_size_makes_a_shadow_error(name, width, mitsuba_reference):
+    scene = sized(raster.load_scene(SCENE_DIR / name), width)
+    ref = mitsuba_reference(scene)
+    for method in ("zbuffer", "scanline", "warnock", "abuffer"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", raster.TransparencyWarning)
+            result = validation.compare(scene, reference=ref, physical=mitsuba_reference(scene, plugins="physical"),
+                                        shadows="volume", hsr=method)
+        for s in result.shadows:
+            print(f"{method} light {s['light']}: ties {s['boundary_ties']}, errors {s['errors']}")
+            assert s["errors"] == 0 and s["agreement"] >= THRESHOLDS["shadow_agreement"], method
+
+
 def test_radiance_with_shadows_against_mitsubas_shadowed_reference(comparison):
     if comparison.exemption:
         pytest.skip(f"exempt from radiance thresholds: {comparison.exemption}")
@@ -367,3 +383,48 @@ def test_blocked_is_float32_samples_by_points_and_refuses_moving_samples():
         method.blocked(0, moving, pts, normal)
     with pytest.raises(raster.SceneError, match="silhouettes"):
         raster.render(scene, shadows="volume", silhouettes="yes")
+
+
+def test_the_command_lines_take_shadows(tmp_path, capsys):
+    from raster.cli import main as raster_main
+    from raster.output.exr import read_exr
+    from validation.cli import main as validation_main
+
+    scene = str(SCENE_DIR / "pane_shadow.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", raster.TransparencyWarning)
+        for shadows in ("none", "volume"):
+            assert raster_main(["render", scene, "-o", str(tmp_path / f"{shadows}.exr"), "--size", "48x37",
+                                "--shadows", shadows]) == 0
+        assert "shadows=volume" in capsys.readouterr().out
+        lit, shadowed = (read_exr(tmp_path / f"{s}.exr")["rgb"] for s in ("none", "volume"))
+        darker = shadowed < lit - 1e-4
+        assert np.all(shadowed <= lit + 1e-6) and np.count_nonzero(darker.any(axis=-1)) > 100
+        assert validation_main(["compare", scene, "--size", "48x37", "--shadows", "volume", "--check"]) == 0
+    out = capsys.readouterr().out
+    assert "shadow region, light 0: agreement" in out and "0 errors" in out and "verdict: pass" in out
+
+
+def test_a_curved_open_transparent_surface_passes_kt_at_each_crossing(mitsuba_reference):
+    """A glass bowl (a sphere without its bottom, open, k_t = 0.5) lit from the side: the
+    edges where its surface turns away from the light are folds of weight 2, and the
+    floor behind one wall gets 0.5, behind two 0.75, as Mitsuba's shadow rays find."""
+    ball = raster.mesh.sphere((0, 1.2, 0), 0.6, segments=24, rings=12)
+    bowl = raster.Mesh(ball.vertices, ball.faces[~np.all(ball.vertices[ball.faces][:, :, 1] < 1.0, axis=1)])
+    floor = raster.mesh.polygon([[-3, 0, 3], [3, 0, 3], [3, 0, -3], [-3, 0, -3]])
+    camera = raster.Camera(eye=(0, 4, 4.5), target=(0, 0.3, 0), fov=50, size=(96, 73))
+    light = raster.PointLight((1.5, 3.5, 0.5), (20, 20, 20))
+    glass = raster.Material("glass", kd=(0.2, 0.3, 0.4), kt=0.5)
+    scene = raster.Scene(camera, [raster.Object("floor", floor), raster.Object("bowl", bowl, glass)], [light])
+    assert not bowl.closed
+    cast = casters(scene)
+    _, _, weight = shadow_edges(*light_facing(scene, cast, light.position, False)[1:], len(cast.vertices))
+    assert set(np.abs(weight)) == {1, 2}
+    ref = mitsuba_reference(scene)
+    on_floor = np.round(ref.shadow[..., 0][ref.object_id == 0], 6)
+    assert {0.5, 0.75} <= set(on_floor.tolist())
+    with pytest.warns(raster.TransparencyWarning):
+        result = validation.compare(scene, reference=ref, shadows="volume")
+    (s,) = result.shadows
+    print({k: v for k, v in s.items() if k != "kind"})
+    assert s["errors"] == 0 and s["agreement"] >= THRESHOLDS["shadow_agreement"]
