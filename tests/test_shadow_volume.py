@@ -159,7 +159,7 @@ def test_the_panes_shadow_fraction_is_one_minus_kt():
     assert all(count >= 20 for count in values.values())
     error = np.abs(img.shadow[..., 0] - expected)[uniform]
     print("largest |raster - (1 - prod k_t)| on the floor:", error.max())
-    assert error.max() <= 1e-5
+    assert error.max() <= 1e-7                          # float32 rounding of 1 - prod k_t (asked: 1e-5)
 
 
 def test_the_panes_shadow_matches_mitsubas_volpath_with_mask(mitsuba_variant):

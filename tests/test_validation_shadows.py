@@ -145,4 +145,4 @@ def test_a_closed_transparent_object_is_one_layer_for_the_references_shadow_rays
         img = raster.render(scene, shadows="volume")
     difference = np.abs(img.shadow[..., 0][ref.object_id == 0] - on_floor)
     print("raster against the reference on the floor: largest difference", difference.max())
-    assert difference.max() <= 1e-6
+    assert difference.max() <= 3e-7                     # float32 rounding of 0.4 on either side
