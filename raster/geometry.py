@@ -146,36 +146,35 @@ class Geometry:
         np.multiply(at_anchor, scale, out=per_vertex[..., 2])
         return np.concatenate([ax, ay], axis=1), per_vertex
 
-    def planes(self, dtype) -> "Planes":
-        """The interpolation tables (:class:`Planes`) in float type ``dtype`` (made once per type)."""
-        key = np.dtype(dtype).name
-        cache = self.__dict__.setdefault("_planes", {})
-        if key not in cache:
-            cache[key] = Planes(self, np.dtype(dtype))
-        return cache[key]
+    @cached_property
+    def planes(self) -> "Planes":
+        """The interpolation tables (:class:`Planes`)."""
+        return Planes(self)
 
 
 class Planes:
-    """Linear functions of the image point per image-space triangle, each table made on
-    first use: a value is ``c0 (x - ax) + c1 (y - ay) + c2`` with the triangle's anchor.
+    """Linear functions of the image point per image-space triangle, float64, each table
+    made on first use: a value is ``c0 (x - ax) + c1 (y - ay) + c2`` with the triangle's
+    anchor. (Float64, because across a triangle that reaches from the near plane to far
+    away 1 / z varies a thousandfold, and so would float32's rounding of it.)
 
-    anchor (T, 2) float64; inv_z (T, 3): 1 / camera z; bary (T, 9): the numerators of the
-    three barycentrics in the source triangle (rows j of 3 coefficients; divided by
-    1 / z they are the perspective-correct barycentrics); normal (T, 9): the numerator of
-    the interpolated vertex normal (rows x, y, z), turned towards the eye on two-sided
-    faces seen from behind.
+    anchor (T, 2); inv_z (T, 3): 1 / camera z; bary (T, 9): the numerators of the three
+    barycentrics in the source triangle (rows j of 3 coefficients; divided by 1 / z they
+    are the perspective-correct barycentrics); normal (T, 9): the numerator of the
+    interpolated vertex normal (rows x, y, z), turned towards the eye on two-sided faces
+    seen from behind.
     """
 
-    def __init__(self, geometry: Geometry, dtype):
-        self.geometry, self.dtype = geometry, dtype
+    def __init__(self, geometry: Geometry):
+        self.geometry = geometry
         self.anchor = geometry.edge_planes[0]
 
     @cached_property
     def inv_z(self) -> np.ndarray:
-        return self.geometry.edge_planes[1].sum(axis=1).astype(self.dtype)       # the l_k sum to 1
+        return self.geometry.edge_planes[1].sum(axis=1)       # the l_k sum to 1
 
     @cached_property
-    def _bary64(self) -> np.ndarray:
+    def bary33(self) -> np.ndarray:
         """(T, 3, 3) numerator coefficients of the source triangle's barycentrics (clipped
         triangles' vertices carry barycentrics of their own)."""
         g = self.geometry
@@ -183,7 +182,7 @@ class Planes:
 
     @cached_property
     def bary(self) -> np.ndarray:
-        return self._bary64.reshape(-1, 9).astype(self.dtype)
+        return self.bary33.reshape(-1, 9)
 
     @cached_property
     def normal(self) -> np.ndarray:
@@ -191,17 +190,20 @@ class Planes:
         g = self.geometry
         normals = np.take(g.triangles.normals, g.source, axis=0)
         normals[g.backfacing[g.source]] *= -1
-        return np.matmul(np.swapaxes(normals, 1, 2), self._bary64).reshape(-1, 9).astype(self.dtype)
+        return np.matmul(np.swapaxes(normals, 1, 2), self.bary33).reshape(-1, 9)
 
 
-def prepare(scene: Scene, camera: Camera | None = None, cull_backfaces: bool = True) -> Geometry:
-    """Run the object-space stage for ``scene`` seen by ``camera`` (default the scene's)."""
+def prepare(scene: Scene, camera: Camera | None = None, cull_backfaces: bool = True, objects=None) -> Geometry:
+    """Run the object-space stage for ``scene`` seen by ``camera`` (default the scene's), for
+    all objects or those where ``objects`` (O,) bool holds (a shadow map's occluders)."""
     cam = scene.camera if camera is None else camera
     tri = scene.triangles
     # Back-face detection: V from the eye to the polygon; V . N > 0 means a back face.
     v_dot_n = np.einsum("ij,ij->i", tri.world[:, 0] - cam.eye, tri.cross)
     backfacing = v_dot_n > 0
     keep = np.any(tri.cross != 0, axis=1) & (v_dot_n != 0)
+    if objects is not None:
+        keep &= np.asarray(objects, dtype=bool)[tri.object]
     if cull_backfaces:
         keep &= ~backfacing | tri.two_sided
     culled = int(np.count_nonzero(backfacing & ~tri.two_sided)) if cull_backfaces else 0

@@ -42,13 +42,15 @@ def render(scene: Scene, hsr: str = "zbuffer", shading: str = "phong", shadows: 
         warnock, abuffer, backface), or ``"auto"`` for the cheapest method exact for the
         scene (``raster.choose``; the choice and its reason are in ``stats["choice"]``).
     shading : ``"flat"``, ``"gouraud"``, ``"phong"``, or ``"auto"`` (as for ``hsr``).
-    shadows : a name in ``raster.shadows.SHADOWS``: ``"none"``, ``"map"`` (shadow maps).
+    shadows : a name in ``raster.shadows.SHADOWS``: ``"none"``, ``"map"`` (shadow maps from
+        each light by the project's Z-buffer) or ``"volume"`` (Crow's shadow volumes, exact
+        for polygons; transparent occluders pass k_t of the light).
     per_light : also return each light's contribution (``Image.per_light``).
     options : keyword options of the chosen method or shadow method, e.g.
         ``split_intersections`` (scanline: False keeps the textbook method that compares
-        depths once per span and fails on interpenetrating polygons) and
-        ``max_fragments`` (abuffer: refuse scenes with more fragments than this); every
-        option is listed below.
+        depths once per span and fails on interpenetrating polygons),
+        ``max_fragments`` (abuffer: refuse scenes with more fragments than this) and
+        ``map_resolution`` (map); every option is listed below.
     """
     if not isinstance(scene, Scene):
         raise SceneError(f"render: expected a raster.Scene, got {type(scene).__name__}")

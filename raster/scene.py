@@ -188,6 +188,10 @@ class Scene:
             array.setflags(write=False)
         return table
 
+    def occluders(self, light_index) -> np.ndarray:
+        """(O,) bool: the objects that can shadow light ``light_index`` (all but its own drawn surface)."""
+        return np.array([o.emits_for != light_index for o in self.objects])
+
     def with_size(self, size) -> "Scene":
         """The same scene seen by the same camera at another image size."""
         return self.replace(camera=self.camera.with_size(size))

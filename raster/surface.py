@@ -36,7 +36,8 @@ class SurfacePoints:
         opaque methods).
     triangle, source : (n,) int64 image-space and source triangle; object : (n,) int32.
     camera_z, depth : (n,) camera z and distance from the eye, in the float type of the
-        block. Made on first use: position, to_eye : (n, 3) world point and unit vector to
+        block; camera_z64 : (n,) camera z in float64 (for depth comparisons).
+    Made on first use: position, to_eye : (n, 3) world point and unit vector to
         the eye; bary : (n, 3) barycentrics in the source triangle; normal : (n, 3) the
         interpolated, renormalised vertex normal, turned towards the eye on two-sided faces
         seen from behind.
@@ -53,6 +54,7 @@ class SurfacePoints:
     offset: tuple = field(repr=False)
     ray: tuple = field(repr=False)          # the pixels' camera-space rays (x, y; z = 1) and their lengths
     view: object = field(repr=False)
+    camera_z64: np.ndarray = field(repr=False)     # camera z in float64
 
     def __len__(self):
         return len(self.triangle)
@@ -85,12 +87,12 @@ class SurfacePoints:
     @cached_property
     def bary(self) -> np.ndarray:
         n = _evaluate(self.planes.bary, self.triangle, self.offset)
-        n *= self.camera_z
-        return n.T
+        n *= self.camera_z64
+        return n.T.astype(self.camera_z.dtype)
 
     @cached_property
     def normal(self) -> np.ndarray:
-        return unit(_evaluate(self.planes.normal, self.triangle, self.offset).T)
+        return unit(_evaluate(self.planes.normal, self.triangle, self.offset).T.astype(self.camera_z.dtype))
 
 
 def _evaluate(table, triangle, offset) -> np.ndarray:
@@ -105,9 +107,9 @@ def _evaluate(table, triangle, offset) -> np.ndarray:
 
 def surface_points(geometry: Geometry, x, y, triangle, dtype=np.float32) -> SurfacePoints:
     """The visible points of image-space triangles ``triangle`` (n,) at image points ``x``, ``y`` (n,)."""
-    planes = geometry.planes(dtype)
+    planes = geometry.planes
     anchor = np.take(planes.anchor, triangle, axis=0)
-    offset = ((x - anchor[:, 0]).astype(dtype), (y - anchor[:, 1]).astype(dtype))
+    offset = (x - anchor[:, 0], y - anchor[:, 1])
     z = 1 / _evaluate(planes.inv_z, triangle, offset)[0]
     cam = geometry.view
     # The pixel's ray in camera space is ((x - W/2) / f, (y - H/2) / f, 1).
@@ -115,9 +117,10 @@ def surface_points(geometry: Geometry, x, y, triangle, dtype=np.float32) -> Surf
     ray_y = ((y - 0.5 * cam.height) / cam.focal).astype(dtype)
     length = np.sqrt(ray_x * ray_x + ray_y * ray_y + 1)
     source = np.take(geometry.source, triangle)
+    camera_z = z.astype(dtype)
     return SurfacePoints(x=x, y=y, triangle=triangle, source=source, object=np.take(geometry.object, source),
-                         camera_z=z, depth=z * length, planes=planes, offset=offset, ray=(ray_x, ray_y, length),
-                         view=cam)
+                         camera_z=camera_z, depth=camera_z * length, planes=planes, offset=offset,
+                         ray=(ray_x, ray_y, length), view=cam, camera_z64=z)
 
 
 def blocks(geometry: Geometry, fragments, size: int = BLOCK, dtype=np.float32):

@@ -335,15 +335,16 @@ def test_a_light_that_offers_a_frustum_gets_one_perspective_map(mitsuba_referenc
 
 
 def test_points_facing_away_from_the_light_are_not_marked(mitsuba_reference):
-    """The box's faces turned from the light: Mitsuba's shadow ray is blocked by the box
-    itself there, but img.shadow leaves them 0 (the model already gives them no light)."""
+    """The box's faces turned from the light: a shadow ray from there would hit the box
+    itself, but img.shadow leaves them 0 (the model already gives them no light), and so
+    does the reference."""
     scene = _scene("shadow_box")
     ref = mitsuba_reference(scene, shadows=True)
     img = _render(scene)
     away = (img.object_id >= 0) & (np.einsum("...j,...j->...", img.normal, _to_light(scene.lights[0], ref.position)) <= 0)
     print(f"{away.sum()} pixels face away, {(away & (ref.shadow[..., 0] == 1)).sum()} of them blocked for Mitsuba")
-    assert (away & (ref.shadow[..., 0] == 1)).sum() > 100
-    assert np.all(img.shadow[away, 0] == 0)
+    assert away.sum() > 100
+    assert np.all(img.shadow[away, 0] == 0) and np.all(ref.shadow[away, 0] == 0)
 
 
 def test_transparent_occluders_cast_opaque_shadows_with_a_warning():

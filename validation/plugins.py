@@ -21,7 +21,10 @@ area light's textbook patch, and the integrator that makes the pixel-centre refe
   light selection, so no noise) at a fixed set of 2-D samples (one, the centre of the
   sample space, unless asked), shadow rays optional, the ambient term ``k_a I_a`` and
   any emission seen from the front added as constants per object, and the per-pixel
-  records as AOV channels.
+  records as AOV channels. A shadow ray passes transparent surfaces (``k_t > 0``): it is
+  traced on from each one it meets, each multiplying what arrives by ``k_t`` (a closed
+  transparent object once per passage, where the ray leaves it: the model's one layer),
+  an opaque one stopping it; a sample's blocked fraction is 1 minus that product.
 
 The plugins are registered with :func:`register` once the variant is set.
 """
@@ -236,7 +239,7 @@ def _classes(mi):
 
 
 def reference_integrator(mi, *, eye, objects, lights, ambient, background, shadows, emission=None,
-                         samples=((0.5, 0.5),)):
+                         samples=((0.5, 0.5),), transmission=None, closed=None):
     """The pixel-centre reference integrator (see the module docstring).
 
     Parameters
@@ -253,11 +256,14 @@ def reference_integrator(mi, *, eye, objects, lights, ambient, background, shado
         (by the geometric normal), or None.
     samples : (M, 2) the 2-D samples every emitter is evaluated at, the results averaged
         (a delta light gives the same value at each).
+    transmission, closed : per object, in ``objects`` order, its k_t (default 0: opaque) and
+        whether it is closed (one layer per passage of a shadow ray); see the module docstring.
 
     AOV channels, in order: object_id (-1 = none), face (mesh triangle, -1 = none), depth
     (distance from the eye, 0 = none), position x y z, normal x y z (the shading normal
-    the textbook BSDF uses), then per light: shadow<i> (the fraction of the light's
-    shadow rays that are blocked: 1 or 0 for a point light), the light's contribution
+    the textbook BSDF uses), then per light: shadow<i> (the blocked fraction of the
+    light's shadow rays: 1 or 0 for a point light and opaque occluders; a sample that the
+    shading normal faces away from counts as not blocked, as in the raster), the light's contribution
     L<i>.r, L<i>.g, L<i>.b (never shadowed) and S<i>.r, S<i>.g, S<i>.b (its shadowed
     contribution: the samples whose shadow rays get through).
     """
@@ -272,11 +278,37 @@ def reference_integrator(mi, *, eye, objects, lights, ambient, background, shado
     object_index = {name: k for k, name in enumerate(objects)}
     light_index = {name: i for i, ids in enumerate(lights) for name in ids}
     n_lights = len(lights)
+    transmission = [0.0] * len(objects) if transmission is None else [float(t) for t in transmission]
+    closed = [False] * len(objects) if closed is None else [bool(c) for c in closed]
 
     def same(si_shape, shape):
         if wide:
             return si_shape == mi.ShapePtr(shape)
         return si_shape is not None and si_shape == shape
+
+    def blocked_fraction(scene, si, ds, active):
+        """1 - the fraction of the light at ``ds.p`` that reaches ``si`` through the surfaces between."""
+        ray = si.spawn_ray_to(ds.p)
+        if not any(transmission):
+            return dr.select(scene.ray_test(ray, active), 1.0, 0.0)
+
+        def step(ray, passed, active):
+            hit = scene.ray_intersect(ray, active)
+            met = active & hit.is_valid()
+            factor = mi.Float(0.0)
+            for shape in scene.shapes():
+                k = object_index[shape.id()]
+                if transmission[k] > 0:
+                    on = same(hit.shape, shape)
+                    if closed[k]:                # one layer: k_t where the ray leaves the object
+                        on &= dr.dot(hit.n, ray.d) > 0
+                        factor = dr.select(same(hit.shape, shape), 1.0, factor)
+                    factor = dr.select(on, transmission[k], factor)
+            passed = dr.select(met, passed * factor, passed)
+            return hit.spawn_ray_to(ds.p), passed, met & (passed > 0)
+
+        _, passed, _ = dr.while_loop((ray, mi.Float(1.0), mi.Bool(active)), lambda ray, passed, active: active, step)
+        return 1.0 - passed
 
     class ReferenceIntegrator(mi.SamplingIntegrator):
         def __init__(self):
@@ -320,11 +352,13 @@ def reference_integrator(mi, *, eye, objects, lights, ambient, background, shado
                 for emitter, i in emitters:
                     ds, weight = emitter.sample_direction(si, u, valid)
                     value = dr.select(valid, mi.Color3f(weight * bsdf.eval(ctx, si, si.to_local(ds.d), valid)), 0.0)
-                    blocked = valid & scene.ray_test(si.spawn_ray_to(ds.p), valid)
+                    # a sample the point faces away from (shading normal) is unlit, not marked
+                    faces = valid & (dr.dot(normal, ds.d) > 0)
+                    blocked = dr.select(faces, blocked_fraction(scene, si, ds, faces), 0.0)
                     # new arrays, not +=: Dr.Jit adds in place, and the initial zeros are shared
-                    state[3 * i] = state[3 * i] + dr.select(blocked, 1.0, 0.0)
+                    state[3 * i] = state[3 * i] + blocked
                     state[3 * i + 1] = state[3 * i + 1] + value
-                    state[3 * i + 2] = state[3 * i + 2] + dr.select(blocked, 0.0, value)
+                    state[3 * i + 2] = state[3 * i + 2] + (1.0 - blocked) * value
                 return tuple(state)
 
             state = (mi.Float(0.0), mi.Color3f(0.0), mi.Color3f(0.0)) * n_lights

@@ -3,8 +3,9 @@
 :func:`reference` renders the scene once at the exact pixel centres with
 :func:`validation.plugins.reference_integrator`: object ids by ``scene.ray_intersect``
 (shapes mapped back to objects by ``shape.id()``), the face (``prim_index``), depth as
-the distance from the eye to ``si.p``, per-light shadow masks from shadow rays spawned
-at the visible points (``spawn_ray_to``), and radiance with or without those shadows.
+the distance from the eye to ``si.p``, per-light shadow fractions from shadow rays spawned
+at the visible points (``spawn_ray_to``, on through transparent surfaces), and radiance
+with or without those shadows.
 A k x k supersampled radiance (``spp = k*k``) is a second render; the records always
 come from the 1-spp one.
 
@@ -43,8 +44,9 @@ class Reference:
     face : (H, W) int32 triangle index in the object's mesh, -1 = background.
     depth : (H, W) distance from the eye to the visible point, inf = background.
     position, normal : (H, W, 3) the visible point and the shading normal used (0 = none).
-    shadow : (H, W, L) the fraction of light i's shadow rays from the visible point that
-        are blocked (0 or 1 for a point light).
+    shadow : (H, W, L) the blocked fraction of light i's shadow rays from the visible point
+        (0 or 1 for a point light behind opaque occluders, ``1 - prod k_t`` behind
+        transparent ones, the blocked share of an area light's samples).
     settings : what made it (plugins, spp, shadows, emitter samples, seed, variant).
     """
 
@@ -102,7 +104,8 @@ def _render(mi, scene, plugins, spp, shadows, samples):
     integrator = reference_integrator(mi, eye=scene.camera.eye, objects=[o.name for o in scene.objects],
                                       lights=emitters, ambient=m["ka"] * scene.ambient, background=scene.background,
                                       shadows=shadows, emission=m["emission"] if m["emission"].any() else None,
-                                      samples=samples)
+                                      samples=samples, transmission=m["kt"],
+                                      closed=[not o.two_sided for o in scene.objects])
     image = np.array(mi.render(mi_scene, integrator=integrator, spp=spp), dtype=np.float64)
     expected = 3 + 9 + 7 * len(scene.lights)
     if image.shape[-1] != expected:

@@ -19,11 +19,13 @@ from __future__ import annotations
 from ..registry import Registry
 from .map import ShadowMap, TransparentOccluderWarning
 from .none import NoShadows
+from .volume import ShadowVolumes
 
 SHADOWS = Registry("render shadows")
 register, get = SHADOWS.register, SHADOWS.lookup
 
 register(NoShadows)
 register(ShadowMap)
+register(ShadowVolumes)
 
-__all__ = ["NoShadows", "SHADOWS", "ShadowMap", "TransparentOccluderWarning", "get", "register"]
+__all__ = ["NoShadows", "SHADOWS", "ShadowMap", "ShadowVolumes", "TransparentOccluderWarning", "get", "register"]

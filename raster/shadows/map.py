@@ -168,13 +168,14 @@ class ShadowMap:
         key = (light_index, at_infinity, where.tobytes())
         if key not in self._views:
             frustum = self.frustums[light_index]
+            objects = self.scene.occluders(light_index)
             if at_infinity:
-                view = _Orthographic(self, where)
+                view = _Orthographic(self, where, objects)
             elif frustum is not None:
                 forward = np.asarray(frustum["target"], dtype=np.float64) - np.asarray(frustum["eye"], dtype=np.float64)
-                view = _Perspective(self, self._camera(where, forward, frustum["up"], frustum["fov"]))
+                view = _Perspective(self, self._camera(where, forward, frustum["up"], frustum["fov"]), objects)
             else:
-                view = _Cube(self, where)
+                view = _Cube(self, where, objects)
             self._views[key] = view
         return self._views[key]
 
@@ -226,13 +227,13 @@ class _DepthMap:
 class _Perspective(_DepthMap):
     """A perspective map: camera z of the nearest surface at each texel centre, inf where none."""
 
-    def __init__(self, owner, camera):
+    def __init__(self, owner, camera, objects):
         super().__init__(owner)
-        self.camera = camera
+        self.camera, self.objects = camera, objects
 
     def draw(self):
         cam = self.camera
-        geometry = prepare(self.owner.scene, cam)
+        geometry = prepare(self.owner.scene, cam, objects=self.objects)
         if len(geometry) == 0:
             return np.full((cam.height, cam.width), np.inf)
         return resolve_depth(geometry.xy, geometry.depth, cam.width, cam.height)[1]
@@ -250,9 +251,9 @@ class _Perspective(_DepthMap):
 class _Cube:
     """Six perspective maps of 90 degrees (and a margin) around ``origin``, one per axis direction."""
 
-    def __init__(self, owner, origin):
+    def __init__(self, owner, origin, objects):
         self.origin = origin
-        self.faces = [_Perspective(owner, owner._camera(origin, np.array(axis, float), up, 90.0))
+        self.faces = [_Perspective(owner, owner._camera(origin, np.array(axis, float), up, 90.0), objects)
                       for axis, up in CUBE]
 
     def blocked(self, points, texels):
@@ -275,8 +276,9 @@ class _Orthographic(_DepthMap):
     """An orthographic map along ``travel`` (unit, the way the light goes), fitted to the triangles
     the camera sees: depth ``d`` along ``travel`` of the nearest surface per texel, inf where none."""
 
-    def __init__(self, owner, travel):
+    def __init__(self, owner, travel, objects):
         super().__init__(owner)
+        self.objects = objects
         #: rows: the map's x, y axes and the light's direction (a look-at frame).
         self.frame = Camera((0, 0, 0), travel, np.eye(3)[np.argmin(np.abs(travel))]).rotation
         geometry, fragments = owner.geometry, owner.fragments
@@ -296,6 +298,7 @@ class _Orthographic(_DepthMap):
         tri = self.owner.scene.triangles
         v_dot_n = tri.cross @ self.frame[2]
         keep = np.any(tri.cross != 0, axis=1) & (v_dot_n != 0) & ((v_dot_n < 0) | tri.two_sided)
+        keep &= self.objects[tri.object]
         c = tri.world[keep] @ self.frame.T
         xy = (c[..., :2] - self.low) * self.scale + self.owner.margin
         ids, z = resolve_depth(xy, 1.0 / (self.far - c[..., 2]), self.shape[1], self.shape[0])
