@@ -86,16 +86,16 @@ class SurfacePoints:
 
     @cached_property
     def bary(self) -> np.ndarray:
-        n = _evaluate(self.planes.bary, self.triangle, self.offset)
+        n = evaluate(self.planes.bary, self.triangle, self.offset)
         n *= self.camera_z64
         return n.T.astype(self.camera_z.dtype)
 
     @cached_property
     def normal(self) -> np.ndarray:
-        return unit(_evaluate(self.planes.normal, self.triangle, self.offset).T.astype(self.camera_z.dtype))
+        return unit(evaluate(self.planes.normal, self.triangle, self.offset).T.astype(self.camera_z.dtype))
 
 
-def _evaluate(table, triangle, offset) -> np.ndarray:
+def evaluate(table, triangle, offset) -> np.ndarray:
     """(k, n) values of the k linear functions in ``table`` (T, 3 k) of each fragment's triangle."""
     dx, dy = offset
     c = np.take(table, triangle, axis=0).T.reshape(-1, 3, len(triangle))    # (k, 3, n)
@@ -110,7 +110,7 @@ def surface_points(geometry: Geometry, x, y, triangle, dtype=np.float32) -> Surf
     planes = geometry.planes
     anchor = np.take(planes.anchor, triangle, axis=0)
     offset = (x - anchor[:, 0], y - anchor[:, 1])
-    z = 1 / _evaluate(planes.inv_z, triangle, offset)[0]
+    z = 1 / evaluate(planes.inv_z, triangle, offset)[0]
     cam = geometry.view
     # The pixel's ray in camera space is ((x - W/2) / f, (y - H/2) / f, 1).
     ray_x = ((x - 0.5 * cam.width) / cam.focal).astype(dtype)

@@ -41,11 +41,17 @@ class Frame:
     def constant(self, pts) -> np.ndarray:
         """(n, 3) the term that no light varies: ``k_a I_a``, plus the material's emission
         where the point is seen from the front of its surface."""
-        term = np.take(self.ka_ia_planar, pts.object, axis=1)
+        return self.constant_of(pts.object, pts.source).T
+
+    def constant_of(self, objects, sources=None, front=None) -> np.ndarray:
+        """(3, n) the constant term on ``objects`` (n,), seen from the front of source
+        triangles ``sources`` (or where ``front``, (n,) bool)."""
+        term = np.take(self.ka_ia_planar, objects, axis=1)
         if self.emission_planar is not None:
-            front = ~np.take(self.geometry.backfacing, pts.source)
-            term += np.take(self.emission_planar, pts.object, axis=1) * front
-        return term.T
+            if front is None:
+                front = ~np.take(self.geometry.backfacing, sources)
+            term += np.take(self.emission_planar, objects, axis=1) * front
+        return term
 
     def pixel_shadows(self, i, points32, pts, normal, samples=None):
         """Light ``i``'s blocked fractions (S, n) at a block's points, or None where nothing is blocked.

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..surface import evaluate
 from .frame import Frame, corner_rgb, light_rgb
 from .illumination import light_terms
 
@@ -97,7 +98,11 @@ class Phong(_Mode):
 
 
 class Gouraud(_Mode):
-    """Intensity interpolation: the model at the vertices of the visible triangles."""
+    """Intensity interpolation: the model at the vertices of the visible triangles.
+
+    The intensities at a triangle's corners, blended by the perspective-correct
+    barycentrics, are per channel one more linear function of the image point over 1/z
+    (:class:`raster.geometry.Planes`): a point costs the evaluation of three of them."""
 
     name = "gouraud"
 
@@ -105,37 +110,40 @@ class Gouraud(_Mode):
         super().__init__(frame)
         geometry = frame.geometry
         used = np.flatnonzero(frame.used_sources())
-        self.slot = np.full(len(geometry.triangles), -1, dtype=np.int64)
-        self.slot[used] = np.arange(len(used))
         flip = np.where(geometry.backfacing[used], -1.0, 1.0)[:, None, None]
         normals = (flip * geometry.normals[used]).reshape(-1, 3)
         objects = np.repeat(geometry.object[used], 3)
         rgb = corner_rgb(frame, geometry.world[used].reshape(-1, 3), normals, objects)
-        # (L, 3 channels, 3 corners, used), and the lights' sum (3, 3, used)
-        self.corners = np.ascontiguousarray(rgb.reshape(len(rgb), 3, len(used), 3).transpose(0, 1, 3, 2))
-        self.total = self.corners.sum(axis=0)
+        # per source triangle, (L, G, 3 corners, 3 channels); unused triangles stay 0
+        self.corners = np.zeros((len(rgb), len(geometry.triangles), 3, 3))
+        self.corners[:, used] = rgb.reshape(len(rgb), 3, len(used), 3).transpose(0, 2, 3, 1)
+        constant = np.zeros((len(geometry.triangles), 3))
+        constant[used] = frame.constant_of(geometry.object[used], used).T
+        self.total = self.corners.sum(axis=0) + constant[:, None, :]
+        self._planes = {}
 
     def normals(self, pts) -> np.ndarray:
         return pts.normal
 
     def shade(self, pts) -> Shaded:
-        bary, slot = pts.bary, np.take(self.slot, pts.source)
-        if self.frame.shadows.none and not self.frame.per_light:
-            return self._shaded(pts, [_interpolate(self.total, bary, slot)], None)
-        lights = np.stack([_interpolate(corners, bary, slot) for corners in self.corners]) if len(self.corners) \
-            else np.zeros((0, 3, len(pts)), dtype=np.float32)
+        frame = self.frame
+        if frame.shadows.none and not frame.per_light:
+            return Shaded(rgb=self._interpolate("total", self.total, pts), parts=None, blocked=None)
+        lights = np.empty((len(frame.lights), 3, len(pts)), dtype=np.float32)
+        for i in range(len(lights)):
+            lights[i] = self._interpolate(i, self.corners[i], pts)
         return self._shaded(pts, lights, self._pixel_shadows(pts, lights))
 
-
-def _interpolate(corner_values, bary, slot) -> np.ndarray:
-    """(3, n) per channel, the values at the three corners (3, 3, U) of the points'
-    triangles (``slot`` in U) blended by the barycentrics (n, 3)."""
-    out = np.empty((3, len(slot)), dtype=np.float32)
-    for k in range(3):
-        out[k] = np.take(corner_values[k, 0], slot) * bary[:, 0]
-        out[k] += np.take(corner_values[k, 1], slot) * bary[:, 1]
-        out[k] += np.take(corner_values[k, 2], slot) * bary[:, 2]
-    return out
+    def _interpolate(self, key, corners, pts) -> np.ndarray:
+        """(3, n) the channels of ``corners`` (G, 3 corners, 3 channels) interpolated at the points."""
+        if key not in self._planes:
+            # per image-space triangle the three linear functions whose values over 1/z they are
+            values = np.take(corners, self.frame.geometry.source, axis=0)           # (T, 3 corners, 3)
+            planes = np.matmul(np.swapaxes(values, 1, 2), self.frame.geometry.planes.bary33)
+            self._planes[key] = planes.reshape(-1, 9)
+        rgb = evaluate(self._planes[key], pts.triangle, pts.offset)
+        rgb *= pts.camera_z64
+        return rgb.astype(np.float32)
 
 
 class Flat(_Mode):
@@ -156,7 +164,8 @@ class Flat(_Mode):
         normal = np.where(np.einsum("ij,ij->i", normal, frame.eye - centroid)[:, None] < 0, -normal, normal)
         self.normal = np.ascontiguousarray(normal.T, dtype=np.float32)      # (3, polygons)
         self.lights = corner_rgb(frame, centroid, normal, tri.polygon_object[used])      # (L, 3, polygons)
-        self.total = self.lights.sum(axis=0)
+        front = np.einsum("ij,ij->i", tri.polygon_normal[used], frame.eye - centroid) > 0
+        self.total = self.lights.sum(axis=0) + frame.constant_of(tri.polygon_object[used], front=front)
 
     def _slot(self, pts):
         return np.take(self.slot, np.take(self.frame.geometry.polygon, pts.source))
@@ -167,6 +176,6 @@ class Flat(_Mode):
     def shade(self, pts) -> Shaded:
         slot = self._slot(pts)
         if self.frame.shadows.none and not self.frame.per_light:
-            return self._shaded(pts, [np.take(self.total, slot, axis=1)], None)
+            return Shaded(rgb=np.take(self.total, slot, axis=1), parts=None, blocked=None)
         lights = np.take(self.lights, slot, axis=2)
         return self._shaded(pts, lights, self._pixel_shadows(pts, lights))
