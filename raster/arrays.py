@@ -30,6 +30,15 @@ def radix_sort(order, values) -> np.ndarray:
             return order
 
 
+def take_columns(table, index) -> np.ndarray:
+    """``table[:, index]`` for a table (k, N) whose rows are contiguous: one 1-D take per row
+    (much faster than a gather of rows or of a strided axis)."""
+    out = np.empty((len(table), len(index)), dtype=table.dtype)
+    for k in range(len(table)):
+        np.take(table[k], index, out=out[k])
+    return out
+
+
 def dot(a, b) -> np.ndarray:
     """Dot products (...) of vectors (..., 3), component by component (fast when each
     component is contiguous, as in :func:`planar` arrays)."""

@@ -158,20 +158,26 @@ class Planes:
     anchor. (Float64, because across a triangle that reaches from the near plane to far
     away 1 / z varies a thousandfold, and so would float32's rounding of it.)
 
-    anchor (T, 2); inv_z (T, 3): 1 / camera z; bary (T, 9): the numerators of the three
-    barycentrics in the source triangle (rows j of 3 coefficients; divided by 1 / z they
-    are the perspective-correct barycentrics); normal (T, 9): the numerator of the
-    interpolated vertex normal (rows x, y, z), turned towards the eye on two-sided faces
-    seen from behind.
+    Each table has one contiguous row per coefficient, over the triangles: anchor (2, T);
+    inv_z (3, T): 1 / camera z; bary (9, T): the numerators of the three barycentrics in the
+    source triangle (three coefficients each; divided by 1 / z they are the perspective-
+    correct barycentrics); normal (9, T): the numerator of the interpolated vertex normal
+    (x, y, z), turned towards the eye on two-sided faces seen from behind. ``bary33``
+    (T, 3, 3) is the barycentrics' table by triangle, row j for barycentric j.
     """
 
     def __init__(self, geometry: Geometry):
         self.geometry = geometry
-        self.anchor = geometry.edge_planes[0]
+        self.anchor = np.ascontiguousarray(geometry.edge_planes[0].T)
+
+    @staticmethod
+    def columns(table) -> np.ndarray:
+        """A (T, k, 3) table of k linear functions per triangle as (3 k, T) coefficient rows."""
+        return np.ascontiguousarray(table.reshape(len(table), -1).T)
 
     @cached_property
     def inv_z(self) -> np.ndarray:
-        return self.geometry.edge_planes[1].sum(axis=1)       # the l_k sum to 1
+        return self.columns(self.geometry.edge_planes[1].sum(axis=1))       # the l_k sum to 1
 
     @cached_property
     def bary33(self) -> np.ndarray:
@@ -182,7 +188,7 @@ class Planes:
 
     @cached_property
     def bary(self) -> np.ndarray:
-        return self.bary33.reshape(-1, 9)
+        return self.columns(self.bary33)
 
     @cached_property
     def normal(self) -> np.ndarray:
@@ -190,7 +196,7 @@ class Planes:
         g = self.geometry
         normals = np.take(g.triangles.normals, g.source, axis=0)
         normals[g.backfacing[g.source]] *= -1
-        return np.matmul(np.swapaxes(normals, 1, 2), self.bary33).reshape(-1, 9)
+        return self.columns(np.matmul(np.swapaxes(normals, 1, 2), self.bary33))
 
 
 def prepare(scene: Scene, camera: Camera | None = None, cull_backfaces: bool = True, objects=None) -> Geometry:

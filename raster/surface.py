@@ -96,20 +96,21 @@ class SurfacePoints:
 
 
 def evaluate(table, triangle, offset) -> np.ndarray:
-    """(k, n) values of the k linear functions in ``table`` (T, 3 k) of each fragment's triangle."""
+    """(k, n) values of the k linear functions in ``table`` (3 k, T) at each fragment, of its triangle."""
     dx, dy = offset
-    c = np.take(table, triangle, axis=0).T.reshape(-1, 3, len(triangle))    # (k, 3, n)
-    out = c[:, 0] * dx
-    out += c[:, 1] * dy
-    out += c[:, 2]
+    out = np.empty((len(table) // 3, len(triangle)), dtype=table.dtype)
+    for k in range(len(out)):
+        np.take(table[3 * k], triangle, out=out[k])
+        out[k] *= dx
+        out[k] += np.take(table[3 * k + 1], triangle) * dy
+        out[k] += np.take(table[3 * k + 2], triangle)
     return out
 
 
 def surface_points(geometry: Geometry, x, y, triangle, dtype=np.float32) -> SurfacePoints:
     """The visible points of image-space triangles ``triangle`` (n,) at image points ``x``, ``y`` (n,)."""
     planes = geometry.planes
-    anchor = np.take(planes.anchor, triangle, axis=0)
-    offset = (x - anchor[:, 0], y - anchor[:, 1])
+    offset = (x - np.take(planes.anchor[0], triangle), y - np.take(planes.anchor[1], triangle))
     z = 1 / evaluate(planes.inv_z, triangle, offset)[0]
     cam = geometry.view
     # The pixel's ray in camera space is ((x - W/2) / f, (y - H/2) / f, 1).

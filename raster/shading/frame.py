@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..arrays import unit
+from ..arrays import take_columns, unit
 from .illumination import light_terms
 
 
@@ -46,11 +46,11 @@ class Frame:
     def constant_of(self, objects, sources=None, front=None) -> np.ndarray:
         """(3, n) the constant term on ``objects`` (n,), seen from the front of source
         triangles ``sources`` (or where ``front``, (n,) bool)."""
-        term = np.take(self.ka_ia_planar, objects, axis=1)
+        term = take_columns(self.ka_ia_planar, objects)
         if self.emission_planar is not None:
             if front is None:
                 front = ~np.take(self.geometry.backfacing, sources)
-            term += np.take(self.emission_planar, objects, axis=1) * front
+            term += take_columns(self.emission_planar, objects) * front
         return term
 
     def pixel_shadows(self, i, points32, pts, normal, samples=None):
@@ -67,7 +67,7 @@ class Frame:
 def light_rgb(frame: Frame, objects, a, b) -> np.ndarray:
     """(L, 3, n) each light's radiance ``I_l (k_d a + k_s b)`` from its scalars ``a``, ``b`` (L, n)
     at points on ``objects`` (n,)."""
-    kd, ks = np.take(frame.kd_planar, objects, axis=1), np.take(frame.ks_planar, objects, axis=1)
+    kd, ks = take_columns(frame.kd_planar, objects), take_columns(frame.ks_planar, objects)
     out = np.empty((len(a), 3, len(objects)), dtype=np.float32)
     for i, light in enumerate(frame.lights):
         for k in range(3):

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..arrays import take_columns
 from ..surface import evaluate
 from .frame import Frame, corner_rgb, light_rgb
 from .illumination import light_terms
@@ -139,8 +140,8 @@ class Gouraud(_Mode):
         if key not in self._planes:
             # per image-space triangle the three linear functions whose values over 1/z they are
             values = np.take(corners, self.frame.geometry.source, axis=0)           # (T, 3 corners, 3)
-            planes = np.matmul(np.swapaxes(values, 1, 2), self.frame.geometry.planes.bary33)
-            self._planes[key] = planes.reshape(-1, 9)
+            geometry_planes = self.frame.geometry.planes
+            self._planes[key] = geometry_planes.columns(np.matmul(np.swapaxes(values, 1, 2), geometry_planes.bary33))
         rgb = evaluate(self._planes[key], pts.triangle, pts.offset)
         rgb *= pts.camera_z64
         return rgb.astype(np.float32)
@@ -171,11 +172,11 @@ class Flat(_Mode):
         return np.take(self.slot, np.take(self.frame.geometry.polygon, pts.source))
 
     def normals(self, pts) -> np.ndarray:
-        return np.take(self.normal, self._slot(pts), axis=1).T
+        return take_columns(self.normal, self._slot(pts)).T
 
     def shade(self, pts) -> Shaded:
         slot = self._slot(pts)
         if self.frame.shadows.none and not self.frame.per_light:
-            return Shaded(rgb=np.take(self.total, slot, axis=1), parts=None, blocked=None)
+            return Shaded(rgb=take_columns(self.total, slot), parts=None, blocked=None)
         lights = np.take(self.lights, slot, axis=2)
         return self._shaded(pts, lights, self._pixel_shadows(pts, lights))
