@@ -31,13 +31,6 @@ class Frame:
         self.ns, self.phong = m["ns"].astype(np.float32), m["phong"]
         self.eye = scene.camera.eye
 
-    def used_sources(self) -> np.ndarray:
-        """(G,) bool: the source triangles that some fragment shows."""
-        used = np.zeros(len(self.geometry.triangles), dtype=bool)
-        for frags in {id(f): f for f in (self.fragments, self.fragments.centres)}.values():
-            used[self.geometry.source[frags.triangle]] = True
-        return used
-
     def constant(self, pts) -> np.ndarray:
         """(n, 3) the term that no light varies: ``k_a I_a``, plus the material's emission
         where the point is seen from the front of its surface."""

@@ -110,16 +110,14 @@ class Gouraud(_Mode):
     def __init__(self, frame: Frame):
         super().__init__(frame)
         geometry = frame.geometry
-        used = np.flatnonzero(frame.used_sources())
-        flip = np.where(geometry.backfacing[used], -1.0, 1.0)[:, None, None]
-        normals = (flip * geometry.normals[used]).reshape(-1, 3)
-        objects = np.repeat(geometry.object[used], 3)
-        rgb = corner_rgb(frame, geometry.world[used].reshape(-1, 3), normals, objects)
-        # per source triangle, (L, G, 3 corners, 3 channels); unused triangles stay 0
-        self.corners = np.zeros((len(rgb), len(geometry.triangles), 3, 3))
-        self.corners[:, used] = rgb.reshape(len(rgb), 3, len(used), 3).transpose(0, 2, 3, 1)
-        constant = np.zeros((len(geometry.triangles), 3))
-        constant[used] = frame.constant_of(geometry.object[used], used).T
+        g = geometry.source                     # the image-space triangles' source triangles
+        flip = np.where(geometry.backfacing[g], -1.0, 1.0)[:, None, None]
+        normals = (flip * np.take(geometry.normals, g, axis=0)).reshape(-1, 3)
+        objects = np.repeat(geometry.object[g], 3)
+        rgb = corner_rgb(frame, np.take(geometry.world, g, axis=0).reshape(-1, 3), normals, objects)
+        # per image-space triangle (L, T, 3 corners, 3 channels)
+        self.corners = rgb.reshape(len(rgb), 3, len(g), 3).transpose(0, 2, 3, 1)
+        constant = frame.constant_of(geometry.object[g], g).T
         self.total = self.corners.sum(axis=0) + constant[:, None, :]
         self._planes = {}
 
@@ -136,12 +134,11 @@ class Gouraud(_Mode):
         return self._shaded(pts, lights, self._pixel_shadows(pts, lights))
 
     def _interpolate(self, key, corners, pts) -> np.ndarray:
-        """(3, n) the channels of ``corners`` (G, 3 corners, 3 channels) interpolated at the points."""
+        """(3, n) the channels of ``corners`` (T, 3 corners, 3 channels) interpolated at the points."""
         if key not in self._planes:
             # per image-space triangle the three linear functions whose values over 1/z they are
-            values = np.take(corners, self.frame.geometry.source, axis=0)           # (T, 3 corners, 3)
-            geometry_planes = self.frame.geometry.planes
-            self._planes[key] = geometry_planes.columns(np.matmul(np.swapaxes(values, 1, 2), geometry_planes.bary33))
+            planes = self.frame.geometry.planes
+            self._planes[key] = planes.columns(np.matmul(np.swapaxes(corners, 1, 2), planes.bary33))
         rgb = evaluate(self._planes[key], pts.triangle, pts.offset)
         rgb *= pts.camera_z64
         return rgb.astype(np.float32)
@@ -156,7 +153,7 @@ class Flat(_Mode):
         super().__init__(frame)
         tri = frame.geometry.triangles
         polygons = np.zeros(len(tri.polygon_object), dtype=bool)
-        polygons[tri.polygon[frame.used_sources()]] = True
+        polygons[tri.polygon[frame.geometry.source]] = True      # the polygons of the image-space triangles
         used = np.flatnonzero(polygons)
         self.slot = np.full(len(polygons), -1, dtype=np.int64)
         self.slot[used] = np.arange(len(used))
