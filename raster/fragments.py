@@ -68,8 +68,13 @@ class Fragments:
         """Image coordinates (x, y) (n,) float64 of the sample points of fragments ``rows``."""
         if self.point is not None:
             return self.point[rows, 0], self.point[rows, 1]
-        y, x = np.divmod(self.pixel[rows], self.width)
-        return x + 0.5, y + 0.5
+        pixel = self.pixel[rows].astype(np.float64)
+        # the row by a float division: exact, since a centre lies 0.5 / width inside its row
+        y = np.floor((pixel + 0.5) * (1.0 / self.width))
+        pixel -= y * self.width
+        pixel += 0.5
+        y += 0.5
+        return pixel, y
 
     def triangle_buffer(self) -> np.ndarray:
         """(H, W) int64 image-space triangle seen at each pixel centre, -1 where none."""

@@ -109,14 +109,20 @@ def evaluate(table, triangle, offset) -> np.ndarray:
 
 def surface_points(geometry: Geometry, x, y, triangle, dtype=np.float32) -> SurfacePoints:
     """The visible points of image-space triangles ``triangle`` (n,) at image points ``x``, ``y`` (n,)."""
+    dtype = np.dtype(dtype).type
     planes = geometry.planes
     offset = (x - np.take(planes.anchor[0], triangle), y - np.take(planes.anchor[1], triangle))
     z = 1 / evaluate(planes.inv_z, triangle, offset)[0]
     cam = geometry.view
     # The pixel's ray in camera space is ((x - W/2) / f, (y - H/2) / f, 1).
-    ray_x = ((x - 0.5 * cam.width) / cam.focal).astype(dtype)
-    ray_y = ((y - 0.5 * cam.height) / cam.focal).astype(dtype)
-    length = np.sqrt(ray_x * ray_x + ray_y * ray_y + 1)
+    ray_x = (x - 0.5 * cam.width).astype(dtype)
+    ray_x *= dtype(1.0 / cam.focal)
+    ray_y = (y - 0.5 * cam.height).astype(dtype)
+    ray_y *= dtype(1.0 / cam.focal)
+    length = ray_x * ray_x
+    length += ray_y * ray_y
+    length += 1
+    np.sqrt(length, out=length)
     source = np.take(geometry.source, triangle)
     camera_z = z.astype(dtype)
     return SurfacePoints(x=x, y=y, triangle=triangle, source=source, object=np.take(geometry.object, source),
