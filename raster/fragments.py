@@ -54,7 +54,7 @@ class Fragments:
         height, width = triangle_buffer.shape
         flat = triangle_buffer.reshape(-1)
         pixel = np.flatnonzero(flat >= 0)
-        return cls(width, height, pixel, flat[pixel].astype(np.int64), stats=dict(stats or {}))
+        return cls(width, height, pixel, np.take(flat, pixel).astype(np.int64, copy=False), stats=dict(stats or {}))
 
     def __len__(self) -> int:
         return len(self.pixel)

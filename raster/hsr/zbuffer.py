@@ -31,10 +31,11 @@ import numpy as np
 
 from ..arrays import expand
 from ..errors import SceneError
+from ..fragments import Fragments
 from . import depthkey
 from .depthkey import EMPTY, span_base
 from .rasterize import inverse_depth_planes, row_groups, row_range, row_spans
-from .registry import Method, opaque
+from .registry import Method
 
 #: Triangles with at least this many rows (in the image) take the tiled path with early
 #: rejection.
@@ -64,6 +65,14 @@ def visible_triangles(scene, geometry):
     width, height = scene.camera.size
     buffer = _drawn(geometry.xy, geometry.depth, width, height)
     return buffer.decode(depth=False), dict(buffer.stats)
+
+
+def visible(scene, geometry) -> Fragments:
+    """The Z-buffer's fragments: one per covered pixel, read from the depth buffer directly."""
+    width, height = scene.camera.size
+    buffer = _drawn(geometry.xy, geometry.depth, width, height)
+    pixel, triangle = buffer.covered()
+    return Fragments(width, height, pixel, triangle, stats=dict(buffer.stats))
 
 
 def resolve(xy, depth, width, height) -> np.ndarray:
@@ -145,6 +154,20 @@ class KeyBuffer:
                 depthkey.depth_in_place(block, self.layout, empty)
         triangle = triangle.reshape(keys.shape)
         return (triangle, keys.view(np.float64)) if depth else triangle
+
+    def covered(self) -> tuple[np.ndarray, np.ndarray]:
+        """The pixels (row * width + column, ascending) where a fragment was kept, and their
+        triangles (int64), decoded in blocks of ``DECODE_PIXELS``."""
+        keys = self.keys if self.keys.shape == (self.height, self.width) else \
+            np.ascontiguousarray(self.keys[:self.height, :self.width])
+        flat = keys.reshape(-1)
+        pixels, triangles = [], []
+        for start in range(0, len(flat), DECODE_PIXELS):
+            block = flat[start:start + DECODE_PIXELS]
+            seen = np.flatnonzero(block != EMPTY)
+            pixels.append(seen + start)
+            triangles.append(depthkey.triangle(np.take(block, seen), self.layout))
+        return np.concatenate(pixels), np.concatenate(triangles)
 
 
 def draw(buffer: KeyBuffer, xy, depth) -> None:
@@ -327,5 +350,5 @@ def _draw_tiles(buffer, farthest, fresh, table, local, tile_y, tile_x, tile, a, 
         farthest[tile] = current.max(axis=(1, 2)) >> np.uint64(layout[0])
 
 
-METHOD = Method("zbuffer", opaque(visible_triangles), "depth buffer: every triangle scan-converted, the nearest "
+METHOD = Method("zbuffer", visible, "depth buffer: every triangle scan-converted, the nearest "
                 "fragment kept per pixel by its depth key", cost=1.0)
