@@ -157,17 +157,13 @@ class KeyBuffer:
 
     def covered(self) -> tuple[np.ndarray, np.ndarray]:
         """The pixels (row * width + column, ascending) where a fragment was kept, and their
-        triangles (int64), decoded in blocks of ``DECODE_PIXELS``."""
+        triangles (int64)."""
         keys = self.keys if self.keys.shape == (self.height, self.width) else \
             np.ascontiguousarray(self.keys[:self.height, :self.width])
         flat = keys.reshape(-1)
-        pixels, triangles = [], []
-        for start in range(0, len(flat), DECODE_PIXELS):
-            block = flat[start:start + DECODE_PIXELS]
-            seen = np.flatnonzero(block != EMPTY)
-            pixels.append(seen + start)
-            triangles.append(depthkey.triangle(np.take(block, seen), self.layout))
-        return np.concatenate(pixels), np.concatenate(triangles)
+        pixel = np.flatnonzero(flat != EMPTY)
+        triangle = np.take(flat, pixel)
+        return pixel, depthkey.triangle(triangle, self.layout, out=triangle).view(np.int64)
 
 
 def draw(buffer: KeyBuffer, xy, depth) -> None:
