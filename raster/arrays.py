@@ -57,10 +57,18 @@ def unit_and_length(v):
     """Vectors (..., 3) scaled to unit length (zero vectors stay zero), and their lengths (...)."""
     length = np.sqrt(dot(v, v))
     out = planar(v.shape[:-1], v.dtype)
-    inverse = 1 / np.where(length == 0, 1, length)
+    inverse = 1 / np.maximum(length, np.finfo(v.dtype).tiny)
     for k in range(3):
         np.multiply(v[..., k], inverse, out=out[..., k])
     return out, length
+
+
+def difference(a, b) -> np.ndarray:
+    """``a - b`` for vectors (3,) and (n, 3), with the components stored apart."""
+    out = planar(b.shape[:-1], b.dtype)
+    for k in range(3):
+        np.subtract(a[k], b[..., k], out=out[..., k])
+    return out
 
 
 def unit(v):

@@ -92,7 +92,8 @@ class SurfacePoints:
 
     @cached_property
     def normal(self) -> np.ndarray:
-        return unit(evaluate(self.planes.normal, self.triangle, self.offset).T.astype(self.camera_z.dtype))
+        numerator = evaluate(self.planes.normal, self.triangle, self.offset).astype(self.camera_z.dtype)
+        return unit(numerator.T)
 
 
 def evaluate(table, triangle, offset) -> np.ndarray:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import validate
-from ..arrays import unit_and_length
+from ..arrays import difference, unit_and_length
 from .attenuation import Attenuated, Attenuation
 from .base import Light, LightSamples, rgb
 
@@ -52,5 +52,5 @@ class PointLight(Attenuated, Light):
 def radial_samples(position, intensity, falloff, points) -> LightSamples:
     """The one sample of a source at ``position`` (3,) seen from ``points`` (n, 3), in their
     float type: direction, distance ``d`` and scale ``falloff(d)``."""
-    direction, distance = unit_and_length(position.astype(points.dtype) - points)
+    direction, distance = unit_and_length(difference(position.astype(points.dtype), points))
     return LightSamples(direction[None], distance[None], falloff(distance)[None], intensity, position[None, None])
