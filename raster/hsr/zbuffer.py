@@ -104,6 +104,13 @@ def resolve_depth(xy, depth, width, height) -> tuple[np.ndarray, np.ndarray]:
     return _drawn(xy, depth, width, height).decode()
 
 
+def depth_buffer(xy, depth, width, height) -> np.ndarray:
+    """Z-buffer visibility's depth buffer alone: (H, W) float64 camera z as :func:`resolve_depth`
+    gives it, inf where no triangle is seen (what a shadow map keeps)."""
+    _check(xy, depth, width, height)
+    return _drawn(xy, depth, width, height).depth()
+
+
 def _check(xy, depth, width, height):
     xy, depth = np.asarray(xy), np.asarray(depth)
     if xy.ndim != 3 or xy.shape[1:] != (3, 2) or depth.shape != xy.shape[:2]:
@@ -129,7 +136,8 @@ class KeyBuffer:
     def __init__(self, width, height, layout):
         self.width, self.height, self.layout = width, height, layout
         self.tiles_x, self.tiles_y = -(-width // TILE_COLUMNS), -(-height // TILE_ROWS)
-        self.keys = np.full((self.tiles_y * TILE_ROWS, self.tiles_x * TILE_COLUMNS), EMPTY, dtype=np.uint64)
+        self.keys = np.empty((self.tiles_y * TILE_ROWS, self.tiles_x * TILE_COLUMNS), dtype=np.uint64)
+        self.keys.view(np.uint8).fill(0xFF)                 # EMPTY: every bit set (a memset)
         self.tiled = self.keys.reshape(self.tiles_y, TILE_ROWS, self.tiles_x, TILE_COLUMNS)
         self.stats = dict.fromkeys(("small_triangles", "large_triangles", "fragments", "tiles_drawn",
                                     "tiles_skipped"), 0)
@@ -154,6 +162,20 @@ class KeyBuffer:
                 depthkey.depth_in_place(block, self.layout, empty)
         triangle = triangle.reshape(keys.shape)
         return (triangle, keys.view(np.float64)) if depth else triangle
+
+    def depth(self) -> np.ndarray:
+        """(H, W) float64 camera z of each pixel's key (rounded down as in :func:`resolve_depth`),
+        inf where nothing was drawn: the depth buffer alone, without the triangle ids."""
+        z = np.empty((self.height, self.width), dtype=np.uint64)
+        index_bits, shift = self.layout
+        rows = max(1, DECODE_PIXELS // self.width)
+        for start in range(0, self.height, rows):          # bands that stay in cache
+            out = z[start:start + rows]
+            band = self.keys[start:start + len(out), :self.width]
+            np.right_shift(band, np.uint64(index_bits), out=out)
+            out <<= shift
+            np.copyto(out, np.uint64(0x7FF0000000000000), where=band == EMPTY)
+        return z.view(np.float64)
 
     def covered(self) -> tuple[np.ndarray, np.ndarray]:
         """The pixels (row * width + column, ascending) where a fragment was kept, and their

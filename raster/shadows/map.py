@@ -3,7 +3,7 @@
 The notes find shadows by repeating the hidden-surface calculation with the light source
 as the viewpoint: the surfaces it sees are lit, the ones hidden from it are in shadow.
 Here that calculation is the project's own Z-buffer
-(:func:`raster.hsr.zbuffer.resolve_depth`) on the triangles of the same object-space
+(:func:`raster.hsr.zbuffer.depth_buffer`) on the triangles of the same object-space
 stage as the camera's (:func:`raster.geometry.prepare`, back faces, near-plane clipping,
 projection), kept as a depth map: the depth of the nearest surface at every texel
 centre. A visible point is in shadow when it lies farther from the light than the map's
@@ -75,7 +75,7 @@ import numpy as np
 from .. import validate
 from ..camera import Camera
 from ..geometry import prepare
-from ..hsr.zbuffer import resolve_depth
+from ..hsr.zbuffer import depth_buffer
 
 #: The largest tan(theta) of the slope term (theta about 84 degrees); points whose geometric
 #: normal faces away from the light get it too.
@@ -236,7 +236,7 @@ class _Perspective(_DepthMap):
         geometry = prepare(self.owner.scene, cam, objects=self.objects)
         if len(geometry) == 0:
             return np.full((cam.height, cam.width), np.inf)
-        return resolve_depth(geometry.xy, geometry.depth, cam.width, cam.height)[1]
+        return depth_buffer(geometry.xy, geometry.depth, cam.width, cam.height)
 
     def project(self, points):
         cam = self.camera
@@ -301,8 +301,8 @@ class _Orthographic(_DepthMap):
         keep &= self.objects[tri.object]
         c = tri.world[keep] @ self.frame.T
         xy = (c[..., :2] - self.low) * self.scale + self.owner.margin
-        ids, z = resolve_depth(xy, 1.0 / (self.far - c[..., 2]), self.shape[1], self.shape[0])
-        return np.where(ids >= 0, self.far - 1.0 / z, np.inf)
+        z = depth_buffer(xy, 1.0 / (self.far - c[..., 2]), self.shape[1], self.shape[0])
+        return np.where(np.isinf(z), np.inf, self.far - 1.0 / z)
 
     def project(self, points):
         c = points @ self.frame.T
