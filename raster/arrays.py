@@ -63,6 +63,18 @@ def unit_and_length(v):
     return out, length
 
 
+def apply(matrix, vectors) -> np.ndarray:
+    """``vectors @ matrix.T`` for a (3, 3) matrix and vectors (..., 3), component by
+    component: NumPy's ``@`` calls BLAS, whose threads cost far more than this work (and
+    fight each other when the process is pinned to one processor)."""
+    out = planar(vectors.shape[:-1], np.result_type(vectors.dtype, matrix.dtype))
+    for k in range(3):
+        np.multiply(vectors[..., 0], matrix[k, 0], out=out[..., k])
+        out[..., k] += vectors[..., 1] * matrix[k, 1]
+        out[..., k] += vectors[..., 2] * matrix[k, 2]
+    return out
+
+
 def difference(a, b) -> np.ndarray:
     """``a - b`` for vectors (3,) and (n, 3), with the components stored apart."""
     out = planar(b.shape[:-1], b.dtype)

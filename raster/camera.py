@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import validate
+from .arrays import apply
 from .errors import SceneError
 
 #: The widest field of view a camera takes, in degrees.
@@ -73,7 +74,7 @@ class Camera:
 
     def to_camera(self, points) -> np.ndarray:
         """World points (..., 3) to camera space (right, down, forward)."""
-        return (np.asarray(points, dtype=np.float64) - self.eye) @ self.rotation.T
+        return apply(self.rotation, np.asarray(points, dtype=np.float64) - self.eye)
 
     def project(self, points) -> np.ndarray:
         """World points (..., 3) to image coordinates (..., 2) in pixels (x right, y down).
@@ -100,7 +101,7 @@ class Camera:
     def rays(self) -> tuple[np.ndarray, np.ndarray]:
         """Unit world-space ray directions (H, W, 3) through every pixel centre, and the origin."""
         ys, xs = np.mgrid[0:self.height, 0:self.width] + 0.5
-        d = self.pixel_directions(xs, ys) @ self.rotation
+        d = apply(self.rotation.T, self.pixel_directions(xs, ys))
         return d / np.linalg.norm(d, axis=-1, keepdims=True), self.eye.copy()
 
     def __repr__(self):

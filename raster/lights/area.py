@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import validate
-from ..arrays import unit_and_length
+from ..arrays import dot, unit_and_length
 from ..errors import SceneError
 from ..mesh import Mesh, polygon
 from .base import Light, LightSamples, rgb
@@ -70,7 +70,7 @@ class AreaLight(Light):
         # Every p_j lies in the light's plane, so cos theta_j / d_j^2 = h / d_j^3 with h the
         # point's height above that plane; a point in the plane (h = 0, even at a sample
         # point, d = 0) or behind it gets nothing.
-        height = np.maximum((points - self.vertices[0].astype(dtype)) @ self.normal.astype(dtype), 0)
+        height = np.maximum(dot(points - self.vertices[0].astype(dtype), self.normal.astype(dtype)), 0)
         d = np.where(distance > 0, distance, 1)
         scale = (height * dtype.type(self.area / (len(origin) * np.pi))) / (d * d * d)
         return LightSamples(direction, distance, scale, self.intensity, origin[:, None, :])

@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import validate
+from ..arrays import apply
 from ..camera import MAX_FOV
 from ..errors import SceneError
 from .attenuation import Attenuated, Attenuation
@@ -59,7 +60,6 @@ class SpotLight(Attenuated, Light):
                              f"got {self.up.tolist()} along {z.tolist()}")
         x /= np.linalg.norm(x)
         self.frame = np.stack([x, np.cross(z, x), z])
-        self._to_local = np.ascontiguousarray(self.frame.T)        # contiguous: a faster product
         self.intensity = validate.vector(intensity, "spot light intensity", nonnegative=True)
         self.exponent = validate.number(exponent, "spot light exponent", low=0)
         self.cutoff = validate.number(cutoff, "spot light cutoff", low=0, low_open=True, high=90)
@@ -71,7 +71,7 @@ class SpotLight(Attenuated, Light):
     def warn(self, points) -> np.ndarray:
         """Warn's factor (n,) float64 at world points (n, 3): cos^p(gamma) inside the cone
         and the flaps, 0 outside."""
-        local = (np.asarray(points, dtype=np.float64) - self.position) @ self._to_local
+        local = apply(self.frame, np.asarray(points, dtype=np.float64) - self.position)
         length = np.sqrt(np.einsum("ij,ij->i", local, local))
         cos = np.divide(local[:, 2], length, out=np.zeros_like(length), where=length > 0)
         inside = cos >= self.cos_cutoff

@@ -73,6 +73,7 @@ import warnings
 import numpy as np
 
 from .. import validate
+from ..arrays import apply
 from ..camera import Camera
 from ..geometry import prepare
 from ..hsr.zbuffer import depth_buffer
@@ -257,9 +258,10 @@ class _Cube:
                       for axis, up in CUBE]
 
     def blocked(self, points, texels):
-        v = points - self.origin
-        axis = np.argmax(np.abs(v), axis=1)
-        face = (2 * axis + (np.take_along_axis(v, axis[:, None], axis=1)[:, 0] < 0)).astype(np.int8)
+        x, y, z = (points[:, k] - self.origin[k] for k in range(3))
+        ax, ay, az = np.abs(x), np.abs(y), np.abs(z)
+        along_x, along_y = (ax >= ay) & (ax >= az), (ay > ax) & (ay >= az)
+        face = np.where(along_x, x < 0, np.where(along_y, 2 + (y < 0), 4 + (z < 0))).astype(np.int8)
         order = np.argsort(face, kind="stable")            # the points face by face
         ends = np.cumsum(np.bincount(face, minlength=6))
         points, texels = points[order], texels[order]
@@ -285,7 +287,7 @@ class _Orthographic(_DepthMap):
         used = np.zeros(len(geometry), dtype=bool)
         used[fragments.triangle] = True
         used[fragments.centres.triangle] = True
-        seen = (geometry.view.eye + geometry.camera[used] @ geometry.view.rotation).reshape(-1, 3) @ self.frame.T
+        seen = apply(self.frame, geometry.view.eye + apply(geometry.view.rotation.T, geometry.camera[used]).reshape(-1, 3))
         self.low = seen[:, :2].min(axis=0)
         extent = seen[:, :2].max(axis=0) - self.low
         inner = owner.resolution - 2 * owner.margin
@@ -299,12 +301,12 @@ class _Orthographic(_DepthMap):
         v_dot_n = tri.cross @ self.frame[2]
         keep = np.any(tri.cross != 0, axis=1) & (v_dot_n != 0) & ((v_dot_n < 0) | tri.two_sided)
         keep &= self.objects[tri.object]
-        c = tri.world[keep] @ self.frame.T
+        c = apply(self.frame, tri.world[keep])
         xy = (c[..., :2] - self.low) * self.scale + self.owner.margin
         z = depth_buffer(xy, 1.0 / (self.far - c[..., 2]), self.shape[1], self.shape[0])
         return np.where(np.isinf(z), np.inf, self.far - 1.0 / z)
 
     def project(self, points):
-        c = points @ self.frame.T
+        c = apply(self.frame, points)
         u, v = ((c[:, :2] - self.low) * self.scale + self.owner.margin).T
         return u, v, c[:, 2], np.full(len(c), 1.0 / self.scale), np.ones(len(c), dtype=bool)

@@ -49,7 +49,7 @@ from functools import cached_property
 import numpy as np
 
 from .. import validate
-from ..arrays import expand, radix_sort
+from ..arrays import apply, expand, radix_sort
 from ..errors import SceneError
 from ..hsr.rasterize import edge_x, sorted_vertices, spans
 
@@ -430,8 +430,8 @@ class Volume:
 def _inverse_depth_planes(normal, anchor, camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per plane (normal, anchor) in world space, (a, b, c) with ``1/z = a x + b y + c`` over
     image coordinates; zero for planes through the eye (seen edge-on)."""
-    n = normal @ camera.rotation.T
-    d = -np.sum(n * ((anchor - camera.eye) @ camera.rotation.T), axis=1)
+    n = apply(camera.rotation, normal)
+    d = -np.sum(n * apply(camera.rotation, anchor - camera.eye), axis=1)
     f, cx, cy = camera.focal, 0.5 * camera.width, 0.5 * camera.height
     scale = np.divide(-1.0, d, out=np.zeros_like(d), where=d != 0)
     return n[:, 0] * scale / f, n[:, 1] * scale / f, (n[:, 2] - (n[:, 0] * cx + n[:, 1] * cy) / f) * scale
