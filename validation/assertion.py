@@ -45,7 +45,7 @@ def assert_matches_mitsuba(scene, raster_scene=None, *, thresholds=None, cache=N
     if not failures:
         return result
     folder = Path(report) if report is not None else Path(tempfile.mkdtemp(prefix="mitsuba-mismatch-"))
-    index = write_report(result, folder, title=title)
+    index = write_report(result, folder, title=title, thresholds=thresholds)
     options = ", ".join(f"{k}={v}" for k, v in result.options.items())
     lines = [f"{title!r} does not match Mitsuba ({options}; variant {result.variant}): "
              f"{len(failures)} metric(s) failed"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 from raster.errors import SceneError
@@ -30,9 +31,11 @@ def build_parser() -> argparse.ArgumentParser:
                          help="raster shadow method (default none); with shadows the shadow regions are compared "
                          "and the radiance against Mitsuba's shadowed reference")
     compare.add_argument("--size", type=parse_size, metavar="WxH", help="image size, overriding the scene's")
-    compare.add_argument("--report", metavar="DIR", help="write index.html, PNG images and the falloff plot here")
+    compare.add_argument("--report", metavar="DIR", help="write the report here: index.html, its PNG images, the "
+                         "raster's and Mitsuba's EXRs and metrics.json")
     compare.add_argument("--exposure", type=float, default=0.0, help="preview exposure in stops (default 0)")
     compare.add_argument("--check", action="store_true", help="exit with status 1 when a threshold is missed")
+    compare.add_argument("--quiet", action="store_true", help="no progress lines on standard error")
     sub.add_parser("variant", help="say which Mitsuba variant would be used, and why")
     return parser
 
@@ -61,10 +64,25 @@ def _compare(args) -> int:
     scene = load_scene(args.scene)
     if args.size:
         scene = scene.with_size(args.size)
-    result = compare(scene, hsr=args.hsr, shading=args.shading, shadows=args.shadows, cache=ReferenceCache())
+    progress = (lambda line: None) if args.quiet else Progress()
+    result = compare(scene, hsr=args.hsr, shading=args.shading, shadows=args.shadows, cache=ReferenceCache(),
+                     progress=progress)
+    if args.report:
+        index = write_report(result, args.report, title=Path(args.scene).stem, exposure=args.exposure,
+                             progress=progress)
+    progress("done")
     for name, value in result.table():
         print(f"{name}: {value}")
     if args.report:
-        index = write_report(result, args.report, title=Path(args.scene).stem, exposure=args.exposure)
         print(f"report -> {index}")
     return 1 if args.check and result.failures() else 0
+
+
+class Progress:
+    """Progress lines on standard error, each with the seconds since the start."""
+
+    def __init__(self):
+        self.start = time.perf_counter()
+
+    def __call__(self, line: str):
+        print(f"validation: {time.perf_counter() - self.start:5.1f} s  {line}", file=sys.stderr, flush=True)

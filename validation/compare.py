@@ -31,6 +31,7 @@ The thresholds the tests hold every scene to are :data:`THRESHOLDS`;
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -50,6 +51,49 @@ THRESHOLDS = {
     "shadow_agreement": 0.999,         # shadow agreement on the points that are not boundary ties
     "shadow_errors_volume": 0,         # shadow errors allowed to shadows="volume" (exact for polygons)
 }
+
+
+class Check(NamedTuple):
+    """One threshold test of a comparison (:meth:`Comparison.checks`).
+
+    name : what is checked, and where; value : the measurement; threshold : its bound;
+    passed : whether the value is within it; rule : the :data:`THRESHOLDS` key (None for
+    the fixed rule of no visibility error); at_most : True when the value must not exceed
+    the threshold, False when it must reach it; exempt : the named exemption that waives
+    the check (:func:`radiance_exemption`), or None; failure : the line
+    :meth:`Comparison.failures` gives when the check fails.
+    """
+
+    name: str
+    value: float
+    threshold: float
+    passed: bool
+    rule: str | None
+    at_most: bool
+    exempt: str | None
+    failure: str
+
+    @property
+    def failed(self) -> bool:
+        """Missed and not exempt: the check counts against the verdict."""
+        return not self.passed and self.exempt is None
+
+
+class Section(NamedTuple):
+    """An extra section of the comparison report (``Comparison.sections``), shown after the
+    main ones by :func:`validation.write_report`.
+
+    title : its heading; sentence : one sentence saying what it shows; images : {caption:
+    image}, each image a PNG file's path, a float (H, W, 3) linear radiance (shown as an
+    sRGB preview), a uint8 (H, W, 3) display-ready RGB, or a float (H, W) map (shown in
+    false colour with a colour bar of its range); metrics : {name: value}, numbers or
+    strings, shown in a table and written to metrics.json. A plain 4-tuple works too.
+    """
+
+    title: str
+    sentence: str
+    images: dict
+    metrics: dict
 
 
 def radiance_exemption(scene: Scene, visibility: dict, options: dict) -> str | None:
@@ -79,6 +123,8 @@ class Comparison:
     visibility, shadows, radiance : metric dictionaries; falloff : list of
     :class:`validation.metrics.Profile`; masks : the (H, W) masks the radiance used;
     variant : the Mitsuba variant; exemption : why radiance thresholds do not apply, or None.
+    notes : lines the report adds to its measurements; sections : extra report sections
+    (:class:`Section`), rendered after the main ones.
     """
 
     scene: Scene
@@ -94,6 +140,7 @@ class Comparison:
     variant: str
     exemption: str | None = None
     notes: list = field(default_factory=list)
+    sections: list = field(default_factory=list)
 
     @property
     def shadowed(self) -> bool:
@@ -110,44 +157,56 @@ class Comparison:
         """(H, W, 3) raster minus the textbook reference (:attr:`expected`)."""
         return self.raster.rgb.astype(np.float64) - self.expected
 
-    def failures(self, thresholds=None) -> list[str]:
-        """One line per threshold missed (empty: the comparison passes)."""
+    def checks(self, thresholds=None) -> list[Check]:
+        """Every threshold test of this comparison, in the order :meth:`failures` names them."""
         t = {**THRESHOLDS, **(thresholds or {})}
         out = []
+
+        def check(name, value, limit, rule, at_most, failure, exempt=None):
+            passed = value <= limit if at_most else value >= limit
+            out.append(Check(name, value, limit, bool(passed), rule, at_most, exempt, failure))
+
         v = self.visibility
-        if v["determinate_agreement"] < t["id_agreement"]:
-            out.append(f"object-id agreement {v['determinate_agreement']:.6f} < {t['id_agreement']} (ties left out)")
-        if v["errors"]:
-            out.append(f"{v['errors']} visibility errors (disagreements that are neither edge nor depth ties)")
+        check("object-id agreement (ties left out)", v["determinate_agreement"], t["id_agreement"], "id_agreement",
+              False, f"object-id agreement {v['determinate_agreement']:.6f} < {t['id_agreement']} (ties left out)")
+        check("visibility errors", v["errors"], 0, None, True,
+              f"{v['errors']} visibility errors (disagreements that are neither edge nor depth ties)")
         allowed = t.get(f"shadow_errors_{self.options['shadows']}")
         for s in self.shadows:
             if not s["available"]:
                 continue
             where = f"shadow region light {s['light']}"
-            if s["determinate_agreement"] is not None and s["determinate_agreement"] < t["shadow_agreement"]:
-                out.append(f"{where}: agreement {s['determinate_agreement']:.6f} < {t['shadow_agreement']} "
-                           "(boundary ties left out)")
-            if allowed is not None and s["errors"] > allowed:
-                out.append(f"{where}: {s['errors']} shadow errors ({s['false_shadow']['errors']} false, "
-                           f"{s['missed_shadow']['errors']} missed) > {allowed}")
-        if self.exemption:
-            return out
+            if s["determinate_agreement"] is not None:
+                check(f"{where}: agreement (boundary ties left out)", s["determinate_agreement"],
+                      t["shadow_agreement"], "shadow_agreement", False,
+                      f"{where}: agreement {s['determinate_agreement']:.6f} < {t['shadow_agreement']} "
+                      "(boundary ties left out)")
+            if allowed is not None:
+                check(f"{where}: shadow errors", s["errors"], allowed, f"shadow_errors_{self.options['shadows']}",
+                      True, f"{where}: {s['errors']} shadow errors ({s['false_shadow']['errors']} false, "
+                      f"{s['missed_shadow']['errors']} missed) > {allowed}")
+        exempt = self.exemption
         for name, stats in self.radiance.items():
             if stats is None or stats["pixels"] == 0:
                 continue
-            if stats["mean"] > t["radiance_mean"]:
-                out.append(f"radiance {name}: mean relative error {stats['mean']:.3g} > {t['radiance_mean']}")
-            if stats["p99"] > t["radiance_p99"]:
-                out.append(f"radiance {name}: 99th percentile {stats['p99']:.3g} > {t['radiance_p99']}")
+            check(f"radiance {name}: mean relative error", stats["mean"], t["radiance_mean"], "radiance_mean", True,
+                  f"radiance {name}: mean relative error {stats['mean']:.3g} > {t['radiance_mean']}", exempt)
+            check(f"radiance {name}: 99th percentile", stats["p99"], t["radiance_p99"], "radiance_p99", True,
+                  f"radiance {name}: 99th percentile {stats['p99']:.3g} > {t['radiance_p99']}", exempt)
         for p in self.falloff:
             e = p.errors
             where = f"falloff light {p.light} on {p.object!r} {p.axis} {p.line}"
-            if e["raster_vs_mitsuba"] > t["falloff_vs_mitsuba"]:
-                out.append(f"{where}: raster vs Mitsuba {e['raster_vs_mitsuba']:.3g} > {t['falloff_vs_mitsuba']}")
-            if e["raster_vs_closed_form"] > t["falloff_vs_closed_form"]:
-                out.append(f"{where}: raster vs closed form {e['raster_vs_closed_form']:.3g} > "
-                           f"{t['falloff_vs_closed_form']}")
+            check(f"{where}: raster vs Mitsuba", e["raster_vs_mitsuba"], t["falloff_vs_mitsuba"],
+                  "falloff_vs_mitsuba", True,
+                  f"{where}: raster vs Mitsuba {e['raster_vs_mitsuba']:.3g} > {t['falloff_vs_mitsuba']}", exempt)
+            check(f"{where}: raster vs closed form", e["raster_vs_closed_form"], t["falloff_vs_closed_form"],
+                  "falloff_vs_closed_form", True, f"{where}: raster vs closed form {e['raster_vs_closed_form']:.3g} > "
+                  f"{t['falloff_vs_closed_form']}", exempt)
         return out
+
+    def failures(self, thresholds=None) -> list[str]:
+        """One line per threshold missed (empty: the comparison passes); exempt checks never fail."""
+        return [c.failure for c in self.checks(thresholds) if c.failed]
 
     @property
     def passed(self) -> bool:
@@ -206,7 +265,7 @@ def _num(x):
 
 
 def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, physical=None, cache=None,
-            **render_options) -> Comparison:
+            progress=None, **render_options) -> Comparison:
     """Compare the raster's rendering of ``scene`` with Mitsuba's.
 
     Parameters
@@ -216,6 +275,7 @@ def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, 
         one to check that a wrong raster is caught).
     reference, physical : precomputed references; rendered (or taken from ``cache``, a
         :class:`validation.ReferenceCache`) if None.
+    progress : called with a short line (``"raster render"``...) before each long step.
     render_options : keyword options of :func:`raster.render` (hsr, shading, shadows and
         their options). With shadows the radiance is compared with ``Reference.shadowed``.
     """
@@ -223,8 +283,10 @@ def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, 
     from .variant import chosen
 
     def make_reference(scene, plugins="textbook"):
+        say(f"Mitsuba reference, {plugins} plugins" + ("" if cache is None else " (or from the cache)"))
         return render_reference(scene, plugins=plugins) if cache is None else cache.get(scene, plugins=plugins)
 
+    say = progress or (lambda line: None)
     if not isinstance(scene, Scene):
         raise SceneError(f"compare: expected a raster.Scene, got {type(scene).__name__}")
     raster_scene = scene if raster_scene is None else raster_scene
@@ -232,6 +294,7 @@ def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, 
         raise SceneError(f"compare raster_scene: expected a raster.Scene, got {type(raster_scene).__name__}")
     if raster_scene.camera.size != scene.camera.size:
         raise SceneError(f"compare: raster_scene size {raster_scene.camera.size} differs from {scene.camera.size}")
+    say("raster render")
     image = raster.render(raster_scene, per_light=True, **render_options)
     # The methods actually used ("auto" resolved by the raster).
     options = {"hsr": image.stats["hsr"], "shading": image.stats["shading"], "shadows": image.stats["shadows"],
@@ -249,6 +312,7 @@ def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, 
     elif physical is None:
         physical = make_reference(scene, plugins="physical")
 
+    say("metrics")
     vis = metrics.visibility(scene, geometry, geometry if raster_scene is scene else prepare(scene), image, ref)
     masks = metrics.comparable(scene, image, ref, shadowed)
     error = metrics.relative_error(image.rgb, ref.shadowed if shadowed else ref.unshadowed)
