@@ -20,7 +20,7 @@ import validation
 from raster import SceneError
 from validation import THRESHOLDS
 from validation.cli import main
-from validation.compare import Section
+from validation import Section
 from validation.figures import delta_e
 from validation.plots import falloff_figure
 from validation.report import FAIL_COLOUR, PASS_COLOUR

@@ -65,14 +65,15 @@ equals Mitsuba's ``direct`` light by light (:func:`direct`).
 
 from .assertion import MitsubaMismatch, assert_matches_mitsuba
 from .cache import ReferenceCache
-from .compare import THRESHOLDS, Comparison, compare
+from .compare import THRESHOLDS, Check, Comparison, Section, compare
 from .reference import Reference, ambient_environment, direct, reference
 from .report import write_report
 from .translate import to_mitsuba
 from .variant import choose_variant, chosen
 
 __all__ = [
-    "Comparison", "MitsubaMismatch", "Reference", "ReferenceCache", "THRESHOLDS", "ambient_environment",
+    "Check", "Comparison", "MitsubaMismatch", "Reference", "ReferenceCache", "Section", "THRESHOLDS",
+    "ambient_environment",
     "assert_matches_mitsuba", "choose_variant", "chosen",
     "compare", "direct", "reference", "to_mitsuba", "write_report",
 ]
