@@ -180,13 +180,13 @@ def section_figures(sections, exposure):
                 raise SceneError(f"{where} metric {name!r}: expected a number or a string, got {type(value).__name__}")
         shown = []
         for j, (caption, image) in enumerate(section.images.items()):
-            rgb, bar = _section_image(image, exposure, f"{where} image {caption!r}")
+            rgb, bar = _section_image(image, str(caption), exposure, f"{where} image {caption!r}")
             shown.append(_figure(f"section{i}_{j}.png", str(caption), rgb, figures.scale_for(rgb.shape[1]), bar))
         out.append((section, shown))
     return out
 
 
-def _section_image(image, exposure, where):
+def _section_image(image, caption, exposure, where):
     if isinstance(image, (str, Path)):
         import imageio.v3 as iio
 
@@ -202,7 +202,7 @@ def _section_image(image, exposure, where):
     if array.ndim == 3 and array.shape[2] == 3 and np.issubdtype(array.dtype, np.floating):
         return to_srgb8(array, exposure), None
     if array.ndim == 2 and np.issubdtype(array.dtype, np.floating):
-        return figures.scalar_map(array, "value")
+        return figures.scalar_map(array, caption)
     raise SceneError(f"{where}: expected a PNG path, an (H, W, 3) float or uint8 array or an (H, W) float array, "
                      f"got {array.dtype} {array.shape}")
 
@@ -405,7 +405,7 @@ def write_report(comparison, directory, title: str = "scene", exposure: float = 
     write_exr(directory / "raster.exr", c.raster)
     write_reference_exr(directory / "mitsuba.exr", c)
     summary = metrics_summary(c, checks, t, title, exposure, delta_e, sections)
-    text = json.dumps(summary, indent=1, allow_nan=False)
+    text = json.dumps(summary, indent=1, allow_nan=False, default=str)
     write_atomically(directory / "metrics.json", lambda tmp: Path(tmp).write_text(text, encoding="utf-8"), ".json")
 
     measurements = [row for row in c.table() if row[0] != "verdict"]
