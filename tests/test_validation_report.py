@@ -186,8 +186,8 @@ def test_delta_e_of_two_greys_is_the_ciede2000_closed_form():
         mean = (l1 + l2) / 2
         expected = abs(l2 - l1) / (1 + 0.015 * (mean - 50) ** 2 / np.sqrt(20 + (mean - 50) ** 2))
         measured = delta_e(np.full((2, 3, 3), dark), np.full((2, 3, 3), light), exposure)
-        print(dark, light, exposure, measured[0, 0], expected)
-        assert measured.shape == (2, 3) and np.allclose(measured, expected, rtol=1e-4)
+        print(f"ΔE of greys {dark}, {light} at {exposure:+g}: {measured[0, 0]:.10f}, closed form {expected:.10f}")
+        assert measured.shape == (2, 3) and np.allclose(measured, expected, rtol=1e-7, atol=0)
 
 
 def test_the_falloff_lines_are_drawn_on_the_image_in_their_legend_colours(failing):
