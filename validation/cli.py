@@ -33,6 +33,15 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--report", metavar="DIR", help="write index.html, PNG images and the falloff plot here")
     compare.add_argument("--exposure", type=float, default=0.0, help="preview exposure in stops (default 0)")
     compare.add_argument("--check", action="store_true", help="exit with status 1 when a threshold is missed")
+    compare.add_argument("--physical", action="store_true",
+                         help="also measure how far the textbook is from a physically based reference (Mitsuba's "
+                         "path tracer with energy-conserving twins of every term): the model gap, the indirect gap, "
+                         "the fitted ambient and the shadows")
+    compare.add_argument("--physical-spp", type=int, metavar="N",
+                         help="samples per pixel of each of the physical reference's parts, a square k*k "
+                         "(default 144; 8 parts)")
+    compare.add_argument("--physical-seed", type=int, metavar="S", help="seed of the physical reference (default 0)")
+    compare.add_argument("--figure", metavar="PNG", help="with --physical: write a small figure of the gap here")
     sub.add_parser("variant", help="say which Mitsuba variant would be used, and why")
     return parser
 
@@ -61,10 +70,20 @@ def _compare(args) -> int:
     scene = load_scene(args.scene)
     if args.size:
         scene = scene.with_size(args.size)
-    result = compare(scene, hsr=args.hsr, shading=args.shading, shadows=args.shadows, cache=ReferenceCache())
+    if not args.physical and (args.figure or args.physical_spp is not None or args.physical_seed is not None):
+        raise SceneError("--figure, --physical-spp and --physical-seed need --physical")
+    gap = False
+    if args.physical:
+        gap = {k: v for k, v in (("spp", args.physical_spp), ("seed", args.physical_seed)) if v is not None} or True
+    result = compare(scene, hsr=args.hsr, shading=args.shading, shadows=args.shadows, cache=ReferenceCache(),
+                     physical_gap=gap)
     for name, value in result.table():
         print(f"{name}: {value}")
     if args.report:
         index = write_report(result, args.report, title=Path(args.scene).stem, exposure=args.exposure)
         print(f"report -> {index}")
+    if args.figure:
+        from .physical import write_figure
+
+        print(f"figure -> {write_figure(result.gap, args.figure)}")
     return 1 if args.check and result.failures() else 0

@@ -22,7 +22,10 @@ Three comparisons and a full-image one:
   ``Reference.shadowed`` and pixels within a pixel of a shadow edge are left out;
 * the physically based cross-check (``physical``): each light that has a physical twin
   (inverse-square point, directional), alone, on the diffuse objects (k_s = 0) it lights,
-  raster against Mitsuba's ``diffuse`` + ``point`` (``pi I_l``) / ``directional``.
+  raster against Mitsuba's ``diffuse`` + ``point`` (``pi I_l``) / ``directional``;
+* with ``physical_gap``, how far the textbook is from physics (:mod:`validation.physical`):
+  the model gap, the indirect gap, the fitted ambient and the shadows against Mitsuba's
+  path tracer with energy-conserving twins; measurements, not thresholds.
 
 The thresholds the tests hold every scene to are :data:`THRESHOLDS`;
 :meth:`Comparison.failures` names each one a comparison misses.
@@ -79,6 +82,8 @@ class Comparison:
     visibility, shadows, radiance : metric dictionaries; falloff : list of
     :class:`validation.metrics.Profile`; masks : the (H, W) masks the radiance used;
     variant : the Mitsuba variant; exemption : why radiance thresholds do not apply, or None.
+    gap : the :class:`validation.physical.PhysicalGap` when asked for (``gap.metrics`` the
+    JSON-ready numbers, ``gap.section()`` the report section), else None.
     """
 
     scene: Scene
@@ -94,6 +99,7 @@ class Comparison:
     variant: str
     exemption: str | None = None
     notes: list = field(default_factory=list)
+    gap: object = None
 
     @property
     def shadowed(self) -> bool:
@@ -192,6 +198,8 @@ class Comparison:
             rows.append(("radiance thresholds", f"exempt: {self.exemption}"))
         for note in self.notes:
             rows.append(("note", note))
+        if self.gap is not None:
+            rows += [(f"physical gap: {name}", value) for name, value in self.gap.section().metrics.items()]
         failures = self.failures()
         rows.append(("verdict", "pass" if not failures else "FAIL: " + "; ".join(failures)))
         return rows
@@ -206,7 +214,7 @@ def _num(x):
 
 
 def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, physical=None, cache=None,
-            **render_options) -> Comparison:
+            physical_gap=False, **render_options) -> Comparison:
     """Compare the raster's rendering of ``scene`` with Mitsuba's.
 
     Parameters
@@ -216,6 +224,9 @@ def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, 
         one to check that a wrong raster is caught).
     reference, physical : precomputed references; rendered (or taken from ``cache``, a
         :class:`validation.ReferenceCache`) if None.
+    physical_gap : True, or a dictionary of :func:`validation.physical.physical_gap`'s
+        ``spp`` and ``seed``: also measure how far the textbook is from the physically based
+        reference (``Comparison.gap``; the raster's own shadows are compared there).
     render_options : keyword options of :func:`raster.render` (hsr, shading, shadows and
         their options). With shadows the radiance is compared with ``Reference.shadowed``.
     """
@@ -232,6 +243,7 @@ def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, 
         raise SceneError(f"compare raster_scene: expected a raster.Scene, got {type(raster_scene).__name__}")
     if raster_scene.camera.size != scene.camera.size:
         raise SceneError(f"compare: raster_scene size {raster_scene.camera.size} differs from {scene.camera.size}")
+    gap_options = _gap_options(physical_gap)
     image = raster.render(raster_scene, per_light=True, **render_options)
     # The methods actually used ("auto" resolved by the raster).
     options = {"hsr": image.stats["hsr"], "shading": image.stats["shading"], "shadows": image.stats["shadows"],
@@ -261,7 +273,23 @@ def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, 
     if physical is not None and diffuse.any() and twins:
         radiance["physical"] = metrics.physical_errors(scene, singles, physical, masks, diffuse, twins, shadowed)
     profiles = metrics.falloff(scene, geometry, image, ref, singles, masks, shadowed)
+    gap = None
+    if gap_options is not None:
+        from .physical import physical_gap as measure_gap
+
+        gap = measure_gap(scene, shadows=image.shadow, shadow_method=options["shadows"], cache=cache, **gap_options)
     return Comparison(scene=scene, options=options, raster=image, reference=ref, physical=physical, visibility=vis,
                       shadows=metrics.shadow_regions(scene, image, ref, options["shadows"]), radiance=radiance,
                       falloff=profiles, masks=masks, variant=chosen().variant,
-                      exemption=radiance_exemption(scene, vis, options), notes=notes)
+                      exemption=radiance_exemption(scene, vis, options), notes=notes, gap=gap)
+
+
+def _gap_options(value) -> dict | None:
+    """``physical_gap`` as the options of :func:`validation.physical.physical_gap`, or None (off)."""
+    if value is False or value is None:
+        return None
+    if value is True:
+        return {}
+    if isinstance(value, dict) and set(value) <= {"spp", "seed"}:
+        return dict(value)
+    raise SceneError(f"compare physical_gap: expected True, False or a dictionary of spp and seed, got {value!r}")
