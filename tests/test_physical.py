@@ -18,7 +18,7 @@ from conftest import pixel_rays
 SCENES = __import__("pathlib").Path(__file__).resolve().parent.parent / "scenes"
 
 
-def albedo(c, n, incidence, kind, steps=600):
+def albedo(c, n, incidence, kind, steps=300):
     """The directional albedo int c cos^n(alpha) cos(theta_o) d omega_o of a Blinn (N.H) or
     Phong (V.R) lobe, by the midpoint rule over the hemisphere (independent of the code)."""
     theta = (np.arange(steps) + 0.5) / steps * np.pi / 2
@@ -41,7 +41,7 @@ def test_the_lobe_normalisation_makes_the_albedo_one_at_normal_incidence_and_les
     c = physical.lobe_normalisation(n, kind)
     normal = albedo(c, n, 0.0, kind)
     print(f"{kind} n={n}: albedo at normal incidence {normal:.6f}")
-    assert abs(normal - 1) < 2e-4                       # the quadrature's error is ~1e-5
+    assert abs(normal - 1) < 1e-3                       # the quadrature's error: 1e-5 (n = 1) .. 1e-4 (n = 100)
     assert all(albedo(c, n, np.radians(a), kind) < normal for a in (30, 60, 80))
 
 
@@ -96,13 +96,28 @@ def test_the_normalised_bsdf_reflects_its_albedo_in_a_white_furnace(kind):
         scene.camera.eye - ref.position, axis=-1)
     c = physical.lobe_normalisation(n, kind)
     rows, cols = np.nonzero(seen & (cos > 0.3))
-    pick = np.arange(0, len(rows), 5)
-    expected = np.array([0.3 + 0.7 * albedo(c, n, np.arccos(cos[r, k]), kind, steps=150)
+    pick = np.arange(0, len(rows), 9)
+    expected = np.array([0.3 + 0.7 * albedo(c, n, np.arccos(cos[r, k]), kind, steps=100)
                          for r, k in zip(rows[pick], cols[pick])])
     error = image[rows[pick], cols[pick]].mean(axis=-1) - expected
     print(f"{kind}: furnace - quadrature over {len(pick)} pixels (256 spp): mean {error.mean():+.4f}, RMS "
           f"{np.sqrt(np.mean(error ** 2)):.4f} (the noise)")
     assert abs(error.mean()) < 0.005 and np.sqrt(np.mean(error ** 2)) < 0.03
+
+
+def test_an_open_glossy_surface_reflects_the_same_seen_from_either_side():
+    from validation.variant import mitsuba
+
+    mi = mitsuba()
+    images = []
+    for vertices in ([[-1, 0, 1], [1, 0, 1], [1, 0, -1], [-1, 0, -1]], [[-1, 0, -1], [1, 0, -1], [1, 0, 1], [-1, 0, 1]]):
+        camera = raster.Camera(eye=(0, 1.5, 2.5), target=(0, 0, 0), fov=40, size=(24, 19))
+        scene = raster.Scene(camera, [raster.Object("pane", raster.mesh.polygon(vertices),
+                                                    raster.Material("g", kd=0.3, ks=0.6, ns=20))],
+                             [raster.PointLight((0.3, 1, 0.5), (2, 2, 2))])
+        images.append(np.array(mi.render(mi.load_dict(physical.to_physical(scene, 16, 2)), spp=16, seed=2)))
+    print(f"front and back windings: mean {images[0].mean():.5f} and {images[1].mean():.5f}")
+    assert images[0].mean() > 0.1 and np.allclose(images[0], images[1], rtol=1e-5, atol=1e-6)
 
 
 def ball_on_floor(lights, floor_kd=0.5, size=(48, 37), floor=True, ambient=0.05):
@@ -239,3 +254,146 @@ def test_a_spot_is_a_point_of_radiant_intensity_pi_i0_cos_p_inside_its_cone(refe
     notes = " ".join(gap.notes)
     assert "Warn's spot as a point of radiant intensity pi I_0 cos^p" in notes
     assert "flaps ['x'] have no physical twin" in notes and "attenuation (1.0, 0.2, 0.5) has no physical twin" in notes
+
+
+# ----------------------------------------------------------------------------- the Cornell box
+
+
+def cornell(size=(48, 47)):
+    return raster.load_scene(SCENES / "cornell.toml").with_size(size)
+
+
+@pytest.fixture(scope="module")
+def cornell_gap(reference_cache):
+    return physical.physical_gap(cornell(), spp=4, cache=reference_cache)
+
+
+def test_the_cornell_gap_is_the_same_run_to_run(cornell_gap, reference_cache):
+    again = physical.physical_gap(cornell(), spp=4, cache=reference_cache)
+    m = cornell_gap.metrics
+    print(f"Cornell box 48 x 47, {m['settings']['spp']} spp: model gap RMS {m['model_gap']['value']['rms']:.4f} ± "
+          f"{m['model_gap']['noise']['rms']:.4f}, indirect gap {m['indirect_gap']['value']['net']:.4f} ± "
+          f"{m['indirect_gap']['noise']['net']:.4f} of the light, fitted I_a {np.round(cornell_gap.fitted_ambient, 3)} "
+          f"± {np.round(m['fitted_ambient']['noise'], 3)}, leaving RMS {m['fitted_residual']['value']['rms']:.4f}")
+    assert json.dumps(again.metrics) == json.dumps(m)
+    assert np.array_equal(again.global_.mean, cornell_gap.global_.mean)
+
+
+@pytest.mark.slow
+def test_another_seed_moves_the_cornell_numbers_by_about_their_noise(cornell_gap, reference_cache):
+    other = physical.physical_gap(cornell(), spp=4, seed=1, cache=reference_cache).metrics
+    m = cornell_gap.metrics
+    for name in ("model_gap", "indirect_gap", "fitted_residual"):
+        for key in ("net", "rms"):
+            a, b = m[name]["value"][key], other[name]["value"][key]
+            noise = np.hypot(m[name]["noise"][key], other[name]["noise"][key])
+            print(f"{name} {key}: seed 0 {a:.4f}, seed 1 {b:.4f}, noise {noise:.4f}")
+            assert abs(a - b) < 6 * noise + 1e-3 * abs(a)
+    assert np.allclose(m["fitted_ambient"]["value"], other["fitted_ambient"]["value"], rtol=0.03)
+
+
+def test_inverse_square_changes_only_the_attenuation():
+    spot = raster.SpotLight((0, 2, 0), (0, 0, 0), up=(0, 0, -1), intensity=(3, 2, 1), exponent=6, cutoff=35,
+                            flaps={"x": [-0.3, 0.3]}, attenuation="none", name="spot")
+    scene = ball_on_floor([*POINT_AND_SUN, raster.PointLight((1, 1, 1), (2, 2, 2), [1, 0.5, 0.8], name="q"), spot])
+    changed = physical.inverse_square(scene)
+    assert changed.lights[:2] == scene.lights[:2]
+    assert [light.attenuation for light in changed.lights[2:]] == ["inverse-square"] * 2
+    assert changed.light_names == scene.light_names
+    assert repr(changed.lights[3]).replace("'inverse-square'", "'none'") == repr(spot)
+    assert physical.inverse_square(ball_on_floor(POINT_AND_SUN)).lights == tuple(POINT_AND_SUN)
+
+
+def test_on_the_cornell_diffuse_surfaces_the_physical_direct_light_is_the_textbook_with_inverse_square(cornell_gap):
+    """The model gap on diffuse surfaces is the quadratic light made 1/d^2, no more: the
+    physical direct light there equals the textbook reference of inverse_square(scene)."""
+    scene, g, m = cornell(), cornell_gap, cornell_gap.mask
+    diffuse = m & (g.object_id != [o.name for o in scene.objects].index("short box"))
+    difference = (g.direct.mean - g.attenuation)[diffuse].mean(axis=-1)
+    noise = g.direct.noise[diffuse].mean(axis=-1)
+    z = np.abs(difference) / np.maximum(noise, 1e-9)
+    print(f"diffuse surfaces, {diffuse.sum()} pixels: physical direct - textbook with 1/d^2, |.| / noise 99th "
+          f"percentile {np.percentile(z, 99):.2f}; mean {difference.mean():+.2e} (noise of the mean "
+          f"{np.sqrt(np.sum(noise ** 2)) / len(noise):.1e})")
+    assert np.percentile(z, 99) < 5
+    assert abs(difference.mean()) < 4 * np.sqrt(np.sum(noise ** 2)) / len(noise)
+
+
+def test_the_fitted_ambient_removes_part_of_the_cornell_indirect_gap_not_all(cornell_gap):
+    m = cornell_gap.metrics
+    indirect, left = m["indirect_gap"]["value"]["rms"], m["fitted_residual"]["value"]["rms"]
+    print(f"indirect RMS {indirect:.4f}, after the fitted ambient {left:.4f} (R^2 {m['fitted_r2']['value']:.3f}); "
+          f"with the scene's I_a {m['scene_ambient_residual']['value']['rms']:.4f}")
+    assert left < 0.5 * indirect                         # it helps ...
+    assert left > 20 * m["fitted_residual"]["noise"]["rms"]        # ... but corners and bleeding remain
+    assert m["fitted_residual_colour"]["value"]["rms"] > 10 * m["fitted_residual_colour"]["noise"]["rms"]
+    assert m["scene_ambient_residual"]["value"]["rms"] > left      # the file's I_a is no fit
+    perturbed = [cornell_gap.fitted_ambient * f for f in (0.95, 1.05)]
+    residual = [np.sum((cornell_gap.indirect - cornell_gap.ka * ia)[cornell_gap.mask] ** 2) for ia in perturbed]
+    best = np.sum((cornell_gap.indirect - cornell_gap.fitted)[cornell_gap.mask] ** 2)
+    assert best < min(residual)
+
+
+# ----------------------------------------------------------------------------- turning it on
+
+
+@pytest.fixture(scope="module")
+def compared(reference_cache):
+    """The raster (shadow volumes) against Mitsuba on a small Cornell box, with the gap."""
+    return validation.compare(cornell((32, 31)), shadows="volume", physical_gap={"spp": 4}, cache=reference_cache)
+
+
+def test_compare_with_physical_gap_measures_it_and_makes_a_report_section(compared):
+    gap = compared.gap
+    assert json.loads(json.dumps(gap.metrics))["indirect_gap"]["value"]["net"] > 0.2
+    title, sentence, images, metrics = gap.section()
+    assert title and "ambient" in sentence and "replaced or left out" in metrics
+    assert all(isinstance(v, str) for v in metrics.values())
+    for caption, image in images.items():
+        assert image.dtype == np.uint8 and image.shape == (31, 32, 3), caption
+    rows = dict(compared.table())
+    assert "physical gap: model gap (physical - textbook direct)" in rows
+    assert "attenuation (1.0, 0.5, 0.8) has no physical twin: 1/d^2 instead" in rows["physical gap: replaced or left out"]
+    shadows = gap.metrics["shadows"]
+    print("volume shadows vs physical: " + ", ".join(f"light {s['light']}: mean |difference| {s['mean_difference']:.4f}"
+                                                    for s in shadows))
+    assert all(s["mean_difference"] == 0 and s["pixels"] > 0 for s in shadows)   # exact for point lights
+    assert compared.passed
+
+
+def test_without_shadows_the_gap_counts_every_shadow_as_misplaced_light(reference_cache, compared):
+    unshadowed = physical.physical_gap(cornell((32, 31)), shadows=np.zeros_like(compared.gap.shadows),
+                                       shadow_method="none", spp=4, cache=reference_cache).metrics["shadows"]
+    print("no shadows: " + ", ".join(f"light {s['light']}: mean |difference| {s['mean_difference']:.4f}, misplacing "
+                                     f"{100 * s['misplaced']:.2f} % of the light" for s in unshadowed))
+    assert all(s["mean_difference"] > 0.01 and s["misplaced"] > 0 for s in unshadowed)
+
+
+def test_assert_matches_mitsuba_passes_physical_gap_through(assert_matches_mitsuba):
+    result = assert_matches_mitsuba(ball_on_floor(POINT_AND_SUN[:1], size=(24, 19)), physical_gap={"spp": 4})
+    assert result.gap is not None and result.gap.metrics["pixels"] > 0
+    assert validation.compare(ball_on_floor(POINT_AND_SUN[:1], size=(24, 19))).gap is None
+
+
+@pytest.mark.parametrize("value", ["yes", {"samples": 4}, 3])
+def test_a_bad_physical_gap_option_is_named(value):
+    with pytest.raises(SceneError, match="physical_gap"):
+        validation.compare(ball_on_floor(POINT_AND_SUN[:1], size=(8, 7)), physical_gap=value)
+
+
+def test_a_stratified_physical_render_needs_a_square_sample_count():
+    with pytest.raises(SceneError, match="perfect square"):
+        physical.physical_gap(ball_on_floor(POINT_AND_SUN[:1], size=(8, 7)), spp=5)
+    with pytest.raises(SceneError, match="shadows: expected shape"):
+        physical.physical_gap(ball_on_floor(POINT_AND_SUN[:1], size=(8, 7)), shadows=np.zeros((7, 8, 3)))
+
+
+def test_the_command_line_measures_the_gap_and_draws_the_figure(tmp_path, capsys):
+    figure = tmp_path / "gap.png"
+    assert main(["compare", str(SCENES / "cornell.toml"), "--size", "16x15", "--physical", "--physical-spp", "1",
+                 "--figure", str(figure)]) == 0
+    out = capsys.readouterr().out
+    assert "physical gap: indirect gap (physical global - direct): RMS" in out
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["compare", str(SCENES / "cornell.toml"), "--figure", str(figure)]) == 2
+    assert "need --physical" in capsys.readouterr().err

@@ -31,37 +31,47 @@ to the mean of ``k_d`` and ``k_s``. Under a point light it gives ``pi I_l`` time
 Lights whose model has no physical twin (attenuation other than ``1/d^2``, Warn's flaps)
 get the twin above, and each replacement is named (:attr:`PhysicalGap.notes`).
 
-Renders: ``path`` with ``max_depth = 2`` (*physical direct*: emitters seen, shadows,
-one bounce) and ``max_depth = -1`` (*physical global illumination*, Russian roulette
-from depth 5), a ``box`` filter, no ambient term and no environment. Direct light is
-sampled by the ``stratified`` sampler (k x k jittered); global illumination is that
-plus the bounced light, sampled by the ``independent`` sampler (:func:`render`): Mitsuba's ``stratified`` and ``multijitter`` samplers share their
-strata across a path's dimensions, and their global illumination drifts with the sample
-count beyond its noise (image means about 1 % apart between 4 and 16 samples per pixel
-on the Cornell box), where independent samples agree at every count. The textbook side
-is the textbook reference supersampled on a 4 x 4 grid per pixel (``TEXTBOOK_SPP``), so
-both sides are pixel-area averages. Each render
-is ``PARTS`` = 4 independent parts of ``spp`` samples per pixel, seeds ``4 seed + k``; the
-estimate is their mean. Squared sums (RMS) are estimated from products of different
-parts, which the noise does not bias. The *noise* of a number estimates its standard
-error: for a net sum, from its spread over the parts; for an RMS, half the difference
-between its values from the two halves of the parts. Same seeds, same numbers.
+Renders (:func:`render`): ``path`` with ``max_depth = 2`` (*physical direct*: emitters
+seen, shadows, one bounce) and unbounded depth (*physical global illumination*, Russian
+roulette from depth 5), a ``box`` filter, no ambient term, no environment. Direct light
+is sampled by the ``stratified`` sampler (k x k jittered). Global illumination is the
+direct light plus the bounced light, sampled by the ``independent`` sampler as the
+difference of an unbounded render and a ``max_depth = 2`` one with the same seed (the
+same first bounce, so the difference carries none of the direct light's noise):
+Mitsuba's ``stratified`` and ``multijitter`` samplers share their strata across a
+path's dimensions, and their global illumination drifts with the sample count beyond its
+noise (image means 1 % apart between 4 and 16 samples per pixel on the Cornell box),
+where independent samples agree at every count. The textbook side is the textbook
+reference supersampled on a 4 x 4 grid per pixel (:data:`TEXTBOOK_SPP`), so both sides
+are pixel-area averages.
 
-The decomposition (:func:`physical_gap`), over the *measured pixels* (objects that are
-not lamps, away from object edges, where pixel-centre and pixel-area samples agree),
-each sum of ``|.|`` (mean of RGB) divided by the physical global image's sum:
+Noise: each render is :data:`PARTS` = 8 independent parts of ``spp`` samples per pixel,
+part k with seed ``8 seed + k``; the estimate is their mean. Squared sums (the RMS
+numbers) are estimated from products of different parts, which the noise does not bias.
+The *noise* of a number estimates its standard error: for a net sum from its spread
+over the parts, for an RMS from the difference of its values on the two halves of the
+parts. Same seeds, same numbers.
+
+The decomposition (:func:`physical_gap`) is measured on the *measured pixels*: objects
+that are not lamps, away from object edges and from the edges of hard shadows (where a
+pixel's average depends on how it is sampled, not on the model). Each number is given
+as a *net* share (the sum of the difference over those pixels, mean of RGB, over the
+sum of the physical global image) and as an *RMS* (its root mean square over the
+pixels, RGB, over the physical global image's):
 
 * model gap: physical direct minus textbook direct (the textbook reference with shadow
-  rays, without ``k_a I_a``): the lobe, the attenuation, the flaps; its attenuation part
-  is the textbook direct with ``1/d^2`` in place of each light's ``f(d)``;
-* indirect gap: physical global minus physical direct, the light that bounces;
+  rays, without ``k_a I_a``): lobe, attenuation, flaps, lamp sampling; its attenuation
+  part is the textbook reference of :func:`inverse_square` (``1/d^2`` for every light)
+  minus the textbook's;
+* indirect gap: physical global minus physical direct, the light that bounces, which
+  the textbook's ambient term ``k_a I_a`` stands in for;
 * fitted ambient: per channel the ``I_a`` minimising ``sum (k_a I_a - indirect)^2`` over
-  the measured pixels, and what is left of the indirect gap after it (the residual
-  split into its grey part, mean of RGB, and its colour: colour bleeding);
+  the measured pixels, and what it leaves of the indirect gap (split into its grey part,
+  the mean of RGB: corners and open sides; and its colour: colour bleeding);
 * shadows: per light, the raster's blocked fraction against the physical one, the
   hidden share of the lamp (an area light: of 16 x 16 jittered points on it, Mitsuba's
-  shadow rays; a point-like light: its one shadow ray), weighted by the light's
-  textbook contribution.
+  shadow rays; a point-like light: its one shadow ray), on the pixels the light reaches,
+  and the light it misplaces (the difference times the light's textbook contribution).
 """
 
 from __future__ import annotations
@@ -360,7 +370,8 @@ class PhysicalGap:
     attenuation : (H, W, 3) the textbook direct with ``1/d^2`` for every light; shadows :
     (H, W, L) the raster's blocked fractions (``shadow_method`` its method) and
     physical_shadows the physical ones; object_id : (H, W) the object seen (-1 none); mask :
-    (H, W) the measured pixels; metrics :
+    (H, W) the measured pixels; shadow_mask : the same with hard shadow edges (where blocked
+    fractions at pixel centres are compared); metrics :
     JSON-ready numbers (:meth:`section` shows them); notes : replacements and omissions.
     """
 
@@ -378,6 +389,7 @@ class PhysicalGap:
     shadow_method: str
     object_id: np.ndarray
     mask: np.ndarray
+    shadow_mask: np.ndarray
     metrics: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
 
@@ -405,14 +417,18 @@ def fit_ambient(ka, indirect, mask) -> np.ndarray:
     return np.divide(np.sum(k * y, axis=0), den, out=np.zeros(3), where=den > 0)
 
 
-def attenuation_ratio(light, position) -> np.ndarray:
-    """(H, W) ``(1/d^2) / f(d)`` of a light at the visible points (1 for lights at infinity,
-    area lights and ``f = 1/d^2``; 0 where ``f(d) = 0``)."""
-    if not isinstance(light, (PointLight, SpotLight)) or light.falloff.physical:
-        return np.ones(position.shape[:-1])
-    d2 = np.sum((position - light.position) ** 2, axis=-1)
-    f = light.attenuate(np.sqrt(d2))
-    return np.divide(1.0, d2 * f, out=np.zeros_like(d2), where=(d2 * f) > 0)
+def inverse_square(scene: Scene) -> Scene:
+    """The scene with every point and spot light attenuated by ``1/d^2`` (the same scene
+    when they all are)."""
+    lights = []
+    for light in scene.lights:
+        if isinstance(light, PointLight) and not light.falloff.physical:
+            light = PointLight(light.position, light.intensity, name=light.name)
+        elif isinstance(light, SpotLight) and not light.falloff.physical:
+            light = SpotLight(light.position, light.target, light.up, light.intensity, light.exponent, light.cutoff,
+                              light.flaps or None, name=light.name)
+        lights.append(light)
+    return scene if all(a is b for a, b in zip(lights, scene.lights)) else scene.replace(lights=lights)
 
 
 def physical_shadows(scene, reference, seed: int = SEED) -> np.ndarray:
@@ -443,8 +459,10 @@ def physical_gap(scene: Scene, shadows=None, shadow_method: str = "exact", spp: 
 
     if not isinstance(scene, Scene):
         raise SceneError(f"physical_gap: expected a raster.Scene, got {type(scene).__name__}")
-    reference = (render_reference(scene, spp=TEXTBOOK_SPP) if cache is None
-                 else cache.get(scene, spp=TEXTBOOK_SPP))
+    def textbook_reference(scene):
+        return render_reference(scene, spp=TEXTBOOK_SPP) if cache is None else cache.get(scene, spp=TEXTBOOK_SPP)
+
+    reference = textbook_reference(scene)
     shadows = reference.shadow if shadows is None else np.asarray(shadows, dtype=np.float64)
     if shadows.shape != reference.shadow.shape:
         raise SceneError(f"physical_gap shadows: expected shape {reference.shadow.shape} (H, W, lights), "
@@ -458,20 +476,19 @@ def physical_gap(scene: Scene, shadows=None, shadow_method: str = "exact", spp: 
     ka = np.where(covered[..., None], m["ka"][np.maximum(ids, 0)], 0.0)
     ambient = ka * scene.ambient
     textbook = reference.shadowed - ambient
-    mask = covered & ~lamp[np.maximum(ids, 0)] & ~near_edges(ids)
+    shadow_mask = covered & ~lamp[np.maximum(ids, 0)] & ~near_edges(ids)
+    mask = shadow_mask.copy()
     for i, light in enumerate(scene.lights):
         if not isinstance(light, AreaLight):             # a hard shadow's edge: pixel sampling, not the model
             mask &= ~shadow_edge(reference.shadow[..., i], covered)
     direct, global_ = render(scene, spp, seed)
-    unblocked = 1 - reference.shadow[..., None]
-    attenuation = textbook + sum((attenuation_ratio(light, reference.position)[..., None] - 1)
-                                 * reference.lights[..., i, :] * unblocked[..., i, :]
-                                 for i, light in enumerate(scene.lights))
+    changed = inverse_square(scene)
+    attenuation = textbook if changed is scene else textbook_reference(changed).shadowed - ambient
     physical = physical_shadows(scene, reference, seed)
     gap = PhysicalGap(scene=scene, textbook=textbook, ambient=ambient, direct=direct, global_=global_,
                       attenuation=attenuation, lights=reference.lights, ka=ka, fitted_ambient=np.zeros(3),
                       shadows=shadows, physical_shadows=physical, shadow_method=shadow_method, object_id=ids,
-                      mask=mask, notes=notes(scene))
+                      mask=mask, shadow_mask=shadow_mask, notes=notes(scene))
     gap.fitted_ambient = fit_ambient(ka, gap.indirect, mask)
     gap.metrics = _metrics(gap)
     return gap
@@ -563,7 +580,7 @@ def _flat(entry) -> np.ndarray:
 
 
 def _shadow_metrics(gap) -> list[dict]:
-    """Per light, on the measured pixels the light sends light to: the mean |raster -
+    """Per light, on the pixels of ``shadow_mask`` the light sends light to: the mean |raster -
     physical| blocked fraction, the light's textbook radiance it misplaces (``sum |diff|
     contribution``, a share of the physical global image), and the penumbra (physical
     fraction strictly between 1 % and 99 %): its pixels and mean |difference| there."""
@@ -571,7 +588,7 @@ def _shadow_metrics(gap) -> list[dict]:
     out = []
     for i, name in enumerate(gap.scene.light_names):
         contribution = np.mean(gap.lights[..., i, :], axis=-1)
-        reach = gap.mask & (contribution > 0)
+        reach = gap.shadow_mask & (contribution > 0)
         physical = gap.physical_shadows[..., i]
         diff = np.abs(gap.shadows[..., i] - physical)
         penumbra = reach & (physical > 0.01) & (physical < 0.99)
@@ -653,10 +670,11 @@ def _section(gap) -> Section:
                 np.round(np.repeat(1 - gap.physical_shadows[..., i, None], 3, axis=-1) * 255).astype(np.uint8)
     settings = m["settings"]
     metrics = {
-        "physical reference": f"Mitsuba path tracer, {settings['spp']} independent samples per pixel in "
-                              f"{settings['parts']} independent parts (seeds {settings['parts'] * settings['seed']}.."
-                              f"{settings['parts'] * settings['seed'] + settings['parts'] - 1}); ± = the noise, half "
-                              "the difference between two disjoint pairs of parts",
+        "physical reference": f"Mitsuba path tracer, {settings['spp']} samples per pixel (direct light stratified, "
+                              f"bounced light independent) in {settings['parts']} parts, seeds "
+                              f"{settings['parts'] * settings['seed']}..{settings['parts'] * (settings['seed'] + 1) - 1}; "
+                              "± = the noise (standard error: of a net share from the parts' spread, of an RMS from "
+                              "its two halves of the parts)",
         "measured pixels": f"{m['pixels']} (objects that are not lamps, away from object and hard shadow edges); net = share of the "
                            "physical image's light there, RMS = root mean square over the pixels relative to the "
                            "physical image's (noise removed)",
