@@ -199,7 +199,7 @@ class Comparison:
         for note in self.notes:
             rows.append(("note", note))
         if self.gap is not None:
-            rows += [(f"physical gap: {name}", value) for name, value in self.gap.section().metrics.items()]
+            rows += [(f"physical gap: {name}", value) for name, value in self.gap.rows().items()]
         failures = self.failures()
         rows.append(("verdict", "pass" if not failures else "FAIL: " + "; ".join(failures)))
         return rows

@@ -363,16 +363,19 @@ class Section(NamedTuple):
 @dataclass
 class PhysicalGap:
     """The textbook against the physical reference on one scene (module docstring).
+    Images are (H, W, 3) float64 radiance unless said.
 
-    textbook : (H, W, 3) textbook direct lighting (shadow rays, no ``k_a I_a``); ambient :
-    (H, W, 3) the scene's ``k_a I_a``; direct, global_ : :class:`Estimate` of the physical
-    direct and global illumination; fitted_ambient : (3,) the least-squares ``I_a``;
-    attenuation : (H, W, 3) the textbook direct with ``1/d^2`` for every light; shadows :
-    (H, W, L) the raster's blocked fractions (``shadow_method`` its method) and
-    physical_shadows the physical ones; object_id : (H, W) the object seen (-1 none); mask :
-    (H, W) the measured pixels; shadow_mask : the same with hard shadow edges (where blocked
-    fractions at pixel centres are compared); metrics :
-    JSON-ready numbers (:meth:`section` shows them); notes : replacements and omissions.
+    textbook : the textbook direct light (shadow rays, no ``k_a I_a``); ambient : the
+    scene's ``k_a I_a``; direct, global_ : :class:`Estimate` of the physical direct light
+    and global illumination; attenuation : the textbook direct light with ``1/d^2`` for
+    every light; lights : (H, W, L, 3) each light's textbook contribution, unshadowed;
+    ka : per pixel ``k_a``; fitted_ambient : (3,) the least-squares ``I_a``; shadows :
+    (H, W, L) the raster's blocked fractions, drawn by ``shadow_method``, and
+    physical_shadows the physical ones; object_id : (H, W) the object seen (-1: none);
+    mask : (H, W) the measured pixels; shadow_mask : (H, W) the same with the hard shadow
+    edges (where the blocked fractions, both at pixel centres, are compared); metrics :
+    the JSON-ready numbers (:meth:`section` shows them); notes : what the physical
+    reference replaced or left out.
     """
 
     scene: Scene
@@ -403,6 +406,10 @@ class PhysicalGap:
         """(H, W, 3) ``k_a I_a`` with the fitted ``I_a``."""
         return self.ka * self.fitted_ambient
 
+    def rows(self) -> dict:
+        """{metric: value as text}, the rows of :meth:`section` (no images made)."""
+        return _texts(self)[1]
+
     def section(self) -> Section:
         """This gap as a report section. Radiance previews are scaled by a power of two
         (:func:`gain`, of the physical global image; of the indirect light for it and the
@@ -431,16 +438,21 @@ def inverse_square(scene: Scene) -> Scene:
     return scene if all(a is b for a, b in zip(lights, scene.lights)) else scene.replace(lights=lights)
 
 
-def physical_shadows(scene, reference, seed: int = SEED) -> np.ndarray:
+def _reference(cache, scene, **settings):
+    """:func:`validation.reference` of ``scene``, from ``cache`` (a ReferenceCache) if given."""
+    from .reference import reference
+
+    return reference(scene, **settings) if cache is None else cache.get(scene, **settings)
+
+
+def physical_shadows(scene, reference, seed: int = SEED, cache=None) -> np.ndarray:
     """(H, W, L) the physical blocked fractions at the reference's visible points: the
     reference's own shadow rays for point-like lights; for area lights Mitsuba's shadow
     rays to ``SHADOW_GRID`` x ``SHADOW_GRID`` jittered points on the lamp."""
-    from .reference import reference as render_reference
-
     out = np.array(reference.shadow, dtype=np.float64)
     area = [i for i, light in enumerate(scene.lights) if isinstance(light, AreaLight)]
     if area:
-        lamp = render_reference(scene, plugins="physical", emitter_samples=SHADOW_GRID, seed=seed)
+        lamp = _reference(cache, scene, plugins="physical", emitter_samples=SHADOW_GRID, seed=seed)
         out[..., area] = lamp.shadow[..., area]
     return out
 
@@ -455,20 +467,15 @@ def physical_gap(scene: Scene, shadows=None, shadow_method: str = "exact", spp: 
         (:func:`render`).
     cache : a :class:`validation.ReferenceCache` for the textbook reference, or None.
     """
-    from .reference import reference as render_reference
+    from .metrics import near_edges, shadow_edge
 
     if not isinstance(scene, Scene):
         raise SceneError(f"physical_gap: expected a raster.Scene, got {type(scene).__name__}")
-    def textbook_reference(scene):
-        return render_reference(scene, spp=TEXTBOOK_SPP) if cache is None else cache.get(scene, spp=TEXTBOOK_SPP)
-
-    reference = textbook_reference(scene)
+    reference = _reference(cache, scene, spp=TEXTBOOK_SPP)
     shadows = reference.shadow if shadows is None else np.asarray(shadows, dtype=np.float64)
     if shadows.shape != reference.shadow.shape:
         raise SceneError(f"physical_gap shadows: expected shape {reference.shadow.shape} (H, W, lights), "
                          f"got {shadows.shape}")
-    from .metrics import near_edges, shadow_edge
-
     ids = reference.object_id
     covered = ids >= 0
     m = scene.materials
@@ -483,8 +490,8 @@ def physical_gap(scene: Scene, shadows=None, shadow_method: str = "exact", spp: 
             mask &= ~shadow_edge(reference.shadow[..., i], covered)
     direct, global_ = render(scene, spp, seed)
     changed = inverse_square(scene)
-    attenuation = textbook if changed is scene else textbook_reference(changed).shadowed - ambient
-    physical = physical_shadows(scene, reference, seed)
+    attenuation = textbook if changed is scene else _reference(cache, changed, spp=TEXTBOOK_SPP).shadowed - ambient
+    physical = physical_shadows(scene, reference, seed, cache)
     gap = PhysicalGap(scene=scene, textbook=textbook, ambient=ambient, direct=direct, global_=global_,
                       attenuation=attenuation, lights=reference.lights, ka=ka, fitted_ambient=np.zeros(3),
                       shadows=shadows, physical_shadows=physical, shadow_method=shadow_method, object_id=ids,
@@ -638,8 +645,6 @@ def _section(gap) -> Section:
     m, mask, covered = gap.metrics, gap.mask, gap.object_id >= 0
     level, boost = gain(gap.global_.mean, mask), gain(gap.indirect, mask)
     fitted = np.round(gap.fitted_ambient, 4).tolist()
-    rms = m["indirect_gap"]["value"]["rms"]
-    removed = 1 - m["fitted_residual"]["value"]["rms"] / rms if rms > 0 else 0.0
     model_map, model_scale = signed_map(np.mean(gap.direct.mean - gap.textbook, axis=-1), mask)
     residual = gap.indirect - gap.fitted
     fail_map, fail_scale = signed_map(np.mean(residual, axis=-1), mask)
@@ -668,6 +673,16 @@ def _section(gap) -> Section:
         if s["kind"] == "area":
             images[f"light {i} ({s['name']}): physical blocked fraction (penumbra), white lit"] = \
                 np.round(np.repeat(1 - gap.physical_shadows[..., i, None], 3, axis=-1) * 255).astype(np.uint8)
+    sentence, metrics = _texts(gap)
+    return Section("Textbook against physics", sentence, images, metrics)
+
+
+def _texts(gap) -> tuple[str, dict]:
+    """The section's sentence and its {metric: value as text}."""
+    m = gap.metrics
+    fitted = np.round(gap.fitted_ambient, 4).tolist()
+    rms = m["indirect_gap"]["value"]["rms"]
+    removed = 1 - m["fitted_residual"]["value"]["rms"] / rms if rms > 0 else 0.0
     settings = m["settings"]
     metrics = {
         "physical reference": f"Mitsuba path tracer, {settings['spp']} samples per pixel (direct light stratified, "
@@ -706,7 +721,7 @@ def _section(gap) -> Section:
                 f"the ambient term stands in for, is {100 * m['indirect_gap']['value']['net']:.1f} % of the physical "
                 f"image's light, and the best ambient (I_a = {fitted}) removes {100 * removed:.0f} % of that gap, "
                 f"leaving {100 * m['fitted_residual']['value']['rms']:.1f} % (RMS) in corners and colour bleeding.")
-    return Section("Textbook against physics", sentence, images, metrics)
+    return sentence, metrics
 
 
 def write_figure(gap, path) -> "Path":
