@@ -122,13 +122,16 @@ def energy_conserving(kd, ks) -> tuple[np.ndarray, np.ndarray, float]:
 # ----------------------------------------------------------------------------- the BSDF
 
 
+_registered: set = set()
+
+
 def register(mi) -> None:
     """Register the ``normalised`` BSDF (once per variant)."""
-    if getattr(mi, "_normalised_bsdf", None) == mi.variant():
+    if mi.variant() in _registered:
         return
     bsdf = _bsdf_class(mi)
     mi.register_bsdf(BSDF, lambda props: bsdf(props))
-    mi._normalised_bsdf = mi.variant()
+    _registered.add(mi.variant())
 
 
 def _bsdf_class(mi):
