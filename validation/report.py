@@ -260,6 +260,7 @@ def metrics_summary(c, checks, thresholds, title, exposure, delta_e, sections) -
                      "errors": p.errors} for p in c.falloff],
         "notes": c.notes,
         "sections": [{"title": s.title, "sentence": s.sentence, "metrics": s.metrics} for s, _ in sections],
+        "physical_gap": None if c.gap is None else c.gap.metrics,
     })
 
 
