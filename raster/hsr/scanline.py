@@ -523,10 +523,13 @@ def resolve(xy, depth, width, height, split_intersections=True):
         (plane evaluations at a pixel), ``spans_split`` (depth spans whose nearest polygon
         changes inside), ``splits`` (split points made), ``reused_rows`` (rows whose AET
         order is the previous row's), ``x_drift`` (largest |incremental - exact| crossing
-        x on an edge's last row, where the recurrence has run longest, pixels).
+        x on an edge's last row, where the recurrence has run longest, pixels),
+        ``spans_misordered`` (the plain method only: deep spans whose painted polygon is
+        not the nearest at both of their ends, so some of their pixels are wrong;
+        checked apart from ``depth_evaluations``; 0 with splitting).
     """
     stats = {"edges": 0, "spans": 0, "depth_spans": 0, "depth_evaluations": 0, "spans_split": 0, "splits": 0,
-             "reused_rows": 0, "x_drift": 0.0}
+             "reused_rows": 0, "x_drift": 0.0, "spans_misordered": 0}
     if len(xy) == 0:
         return np.full((height, width), -1, dtype=np.int64), stats
     et = edge_table(xy, width, height)
@@ -548,6 +551,7 @@ def resolve(xy, depth, width, height, split_intersections=True):
             visible = _split_spans(block, spans, layout, stats, pieces)
         else:
             visible = _plain_spans(block, spans, reused, run, layout, stats)
+            stats["spans_misordered"] += _misordered(spans, visible, layout)
         run.edges = block.edges(slice(block.row_start[-2], None))
         runs.append(_runs(block, spans, visible, width))
     values, lengths = (np.concatenate(arr) for arr in zip(*runs))
@@ -631,6 +635,16 @@ def _plain_spans(block, spans, reused, run: _Run, layout, stats):
     last = offset[run_of_row[-1]]
     run.winner = winner[last:last + n[-1]]
     return winner[same_span]
+
+
+def _misordered(spans, visible, layout) -> int:
+    """How many deep spans have a painted polygon ``visible`` that is not the nearest at
+    both of their ends. The nearest surface is the largest of linear functions of x, so a
+    polygon nearest at both ends is nearest over the whole span: these are exactly the
+    spans with wrong pixels."""
+    lo, hi = spans.column[spans.deep], spans.column[spans.deep + 1]
+    left, right = _nearest_at_ends(spans, lo, hi - 1, layout, {"depth_evaluations": 0})
+    return int(np.count_nonzero((left != visible) | (right != visible)))
 
 
 def _split_spans(block, spans, layout, stats, pieces):
