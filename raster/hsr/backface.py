@@ -39,7 +39,14 @@ def visible_triangles(scene, geometry):
     if reason is not None:
         raise SceneError(f"hsr 'backface': {reason} (use hsr='zbuffer')")
     width, height = scene.camera.size
-    tri, row, x0, x1 = spans(geometry.xy, width, height)
+    return without_depth_test(geometry.xy, width, height)
+
+
+def without_depth_test(xy, width, height):
+    """Image-space triangles ``xy`` (T, 3, 2) drawn in order with no depth test, the last
+    one drawn at a pixel winning: (H, W) triangle per pixel centre (-1 = none), statistics.
+    Exact only where no two triangles overlap; what any other scene would get."""
+    tri, row, x0, x1 = spans(xy, width, height)
     frag_tri, pixel, _ = fragments(tri, row, x0, x1, width)
     out = np.full(width * height, -1, dtype=np.int64)
     out[pixel] = frag_tri
