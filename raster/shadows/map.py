@@ -59,7 +59,9 @@ shows as acne (false shadow on lit surfaces), too much as peter-panning (shadows
 away from where occluders touch). Percentage-closer filtering (``map_filter = k``): the
 ``k x k`` texels whose centres are nearest P are tested, and the blocked fraction is the
 share of them in shadow. ``stats``: ``shadow_maps`` and ``shadow_map_texels`` drawn,
-``shadow_map_transparent``.
+``shadow_map_biased`` (taps the bias decided: the stored depth nearer than the point, but
+by no more than the bias, so lit only because of it: acne without it, or where it is too
+large the lost shadow of peter-panning), ``shadow_map_transparent``.
 
 Points whose shading normal faces away from the light (N.L <= 0, the normal the shading
 mode lights with) are not marked: the model leaves them unlit anyway. Points outside a
@@ -124,6 +126,7 @@ class ShadowMap:
         self.frustums = [light.shadow_frustum() for light in scene.lights]
         self._views = {}
         self._maps = []
+        self.biased_taps = 0
         transparent = [o.name for o in scene.objects if o.material.kt > 0]
         self.transparent = len(transparent)
         if transparent:
@@ -133,10 +136,11 @@ class ShadowMap:
 
     @property
     def stats(self) -> dict:
-        """Maps drawn, their texels, and the transparent objects that occluded as opaque."""
+        """Maps drawn, their texels, the taps the bias decided and the transparent objects
+        that occluded as opaque."""
         drawn = [m for m in self._maps if m.drawn is not None]
         return {"shadow_maps": len(drawn), "shadow_map_texels": sum(m.drawn.size for m in drawn),
-                "shadow_map_transparent": self.transparent}
+                "shadow_map_biased": self.biased_taps, "shadow_map_transparent": self.transparent}
 
     def blocked(self, light_index, samples, points, normal):
         facing = np.einsum("snj,nj->sn", samples.direction, normal) > 0
@@ -201,7 +205,9 @@ class ShadowMap:
             for dx in range(k):
                 x = x0 + dx
                 inside = rows_in & (x >= 0) & (x < width)
-                count += inside & (flat[np.where(inside, y * width + x, 0)] < limit)
+                stored = flat[np.where(inside, y * width + x, 0)]
+                count += inside & (stored < limit)
+                self.biased_taps += int(np.count_nonzero(inside & (stored < depth) & (stored >= limit)))
         return count / (k * k)
 
 
