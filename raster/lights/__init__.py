@@ -10,7 +10,7 @@ from __future__ import annotations
 from ..errors import SceneError
 from ..registry import Registry
 from .area import AreaLight
-from .attenuation import Attenuation
+from .attenuation import Attenuation, NearLightWarning
 from .base import Light, LightSamples
 from .directional import DirectionalLight
 from .point import PointLight
@@ -28,5 +28,5 @@ register, unregister = LIGHT_TYPES.register, LIGHT_TYPES.unregister
 for _cls in (PointLight, DirectionalLight, SpotLight, AreaLight):
     register(_cls)
 
-__all__ = ["AreaLight", "Attenuation", "DirectionalLight", "LIGHT_TYPES", "Light", "LightSamples", "PointLight",
-           "SpotLight", "register", "unregister"]
+__all__ = ["AreaLight", "Attenuation", "DirectionalLight", "LIGHT_TYPES", "Light", "LightSamples", "NearLightWarning",
+           "PointLight", "SpotLight", "register", "unregister"]

@@ -4,6 +4,12 @@
   Mitsuba's ``point`` emitter of intensity ``pi * I_l`` gives for a diffuse reflectance;
 * ``[a0, a1, a2]``: the notes' ``f(d) = min(1, 1 / (a0 + a1 d + a2 d**2))``;
 * ``"none"``: ``f(d) = 1``.
+
+The inverse-square law takes distances below :data:`NEAREST` as ``NEAREST``: 1/d^2 is at
+most 2^100 (about 1.3e30), so that radiance times any sensible intensity stays finite in
+float32. Only a lit point closer to the light than float32 coordinates resolve (anywhere
+but within about 1e-8 of the origin) is affected; :func:`raster.lights.point.radial_samples`
+warns (:class:`NearLightWarning`) when it happens.
 """
 
 from __future__ import annotations
@@ -14,6 +20,12 @@ from .. import validate
 from ..errors import SceneError
 
 MODES = ("inverse-square", "none")
+#: The shortest distance the inverse-square law takes (world units, 2^-50, about 8.9e-16).
+NEAREST = 2.0 ** -50
+
+
+class NearLightWarning(UserWarning):
+    """A lit point nearer an inverse-square light than :data:`NEAREST`: 1/d^2 was clamped there."""
 
 
 class Attenuation:
@@ -41,7 +53,7 @@ class Attenuation:
         if d.dtype.kind != "f":
             d = d.astype(np.float64)
         if self.spec == "inverse-square":
-            return 1 / np.maximum(d * d, np.finfo(d.dtype).tiny)
+            return 1 / np.maximum(d * d, d.dtype.type(NEAREST * NEAREST))
         if self.spec == "none":
             return np.ones_like(d)
         a0, a1, a2 = (d.dtype.type(a) for a in self.spec)

@@ -6,11 +6,13 @@ Scene file (``type = "point"``): ``position``, ``intensity`` (RGB, default 1),
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from .. import validate
-from ..arrays import difference, unit_and_length
-from .attenuation import Attenuated, Attenuation
+from ..arrays import difference, unit, unit_and_length
+from .attenuation import NEAREST, Attenuated, Attenuation, NearLightWarning
 from .base import Light, LightSamples, rgb
 
 
@@ -51,6 +53,18 @@ class PointLight(Attenuated, Light):
 
 def radial_samples(position, intensity, falloff, points) -> LightSamples:
     """The one sample of a source at ``position`` (3,) seen from ``points`` (n, 3), in their
-    float type: direction, distance ``d`` and scale ``falloff(d)``."""
+    float type: direction, distance ``d`` and scale ``falloff(d)``.
+
+    Within :data:`~raster.lights.attenuation.NEAREST` of the source the direction is found
+    in float64 (in float32 the squared length of a vector shorter than about 1e-19
+    underflows); there the inverse-square law is clamped, with a :class:`NearLightWarning`."""
     direction, distance = unit_and_length(difference(position.astype(points.dtype), points))
+    near = np.flatnonzero(distance < NEAREST)
+    if len(near):
+        to_light = position - points[near].astype(np.float64)
+        direction[near] = unit(to_light)
+        if falloff.physical and np.any(to_light):            # not only points at the source itself
+            warnings.warn(f"a lit point lies within {NEAREST:.2g} of the light at {position.tolist()}: 1/d^2 is "
+                          f"clamped at {NEAREST ** -2:.2g} there (attenuation [a0, a1, a2] with a0 > 0 bounds "
+                          f"a light near its source)", NearLightWarning, stacklevel=2)
     return LightSamples(direction[None], distance[None], falloff(distance)[None], intensity, position[None, None])
