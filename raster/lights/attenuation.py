@@ -1,7 +1,8 @@
 """Intensity attenuation ``f(d)`` of a light at distance ``d``.
 
-* ``"inverse-square"`` (default): ``f(d) = 1 / d**2``, physical and unclamped, as
-  Mitsuba's ``point`` emitter of intensity ``pi * I_l`` gives for a diffuse reflectance;
+* ``"inverse-square"`` (default): ``f(d) = 1 / d**2``, physical (clamped only below
+  :data:`NEAREST`, see below), as Mitsuba's ``point`` emitter of intensity ``pi * I_l``
+  gives for a diffuse reflectance;
 * ``[a0, a1, a2]``: the notes' ``f(d) = min(1, 1 / (a0 + a1 d + a2 d**2))``;
 * ``"none"``: ``f(d) = 1``.
 
