@@ -1,4 +1,5 @@
-"""The ``validation`` command line: ``validation compare`` and ``validation variant``."""
+"""The ``validation`` command line: ``validation compare``, ``validation stability`` and
+``validation variant``."""
 
 from __future__ import annotations
 
@@ -33,8 +34,30 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--report", metavar="DIR", help="write index.html, PNG images and the falloff plot here")
     compare.add_argument("--exposure", type=float, default=0.0, help="preview exposure in stops (default 0)")
     compare.add_argument("--check", action="store_true", help="exit with status 1 when a threshold is missed")
+    stability = sub.add_parser("stability", help="measure where each method fails and write the stability report",
+                               description="Render the scenes made to break each method (coplanar faces, "
+                               "interpenetrating polygons, slivers, the near plane, a light touching a surface, "
+                               "shadow-map bias, Gouraud shading, A-buffer depth complexity, Warnock's "
+                               "subdivision, back-face detection alone, the eye inside a closed object), measure "
+                               "each failure and write an offline HTML report with a figure per case and "
+                               "stability.json.")
+    stability.add_argument("--report", metavar="DIR", required=True, help="write index.html, the figures and "
+                           "stability.json here")
+    stability.add_argument("--quick", action="store_true", help="small images (the tests' sizes) and short sweeps")
+    stability.add_argument("--cases", type=_names, metavar="A,B,...", help="only these cases (default all: "
+                           f"{', '.join(_case_names())})")
     sub.add_parser("variant", help="say which Mitsuba variant would be used, and why")
     return parser
+
+
+def _case_names():
+    from .stability import CASES
+
+    return list(CASES)
+
+
+def _names(text):
+    return [name.strip() for name in text.split(",") if name.strip()]
 
 
 def main(argv=None) -> int:
@@ -45,6 +68,8 @@ def main(argv=None) -> int:
 
             print(choose_variant())
             return 0
+        if args.command == "stability":
+            return _stability(args)
         return _compare(args)
     except SceneError as exc:
         print(f"validation: error: {exc}", file=sys.stderr)
@@ -68,3 +93,17 @@ def _compare(args) -> int:
         index = write_report(result, args.report, title=Path(args.scene).stem, exposure=args.exposure)
         print(f"report -> {index}")
     return 1 if args.check and result.failures() else 0
+
+
+def _stability(args) -> int:
+    from .cache import ReferenceCache
+    from .stability import measure
+    from .stability_report import write_report
+    from .variant import chosen
+
+    cases = measure(args.cases, quick=args.quick, cache=ReferenceCache())
+    for case in cases:
+        print(f"{case.key}: {case.title} ({case.scene})")
+    index = write_report(cases, args.report, variant=chosen().variant, quick=args.quick)
+    print(f"report -> {index}")
+    return 0
