@@ -59,9 +59,10 @@ shows as acne (false shadow on lit surfaces), too much as peter-panning (shadows
 away from where occluders touch). Percentage-closer filtering (``map_filter = k``): the
 ``k x k`` texels whose centres are nearest P are tested, and the blocked fraction is the
 share of them in shadow. ``stats``: ``shadow_maps`` and ``shadow_map_texels`` drawn,
-``shadow_map_biased`` (taps the bias decided: the stored depth nearer than the point, but
-by no more than the bias, so lit only because of it: acne without it, or where it is too
-large the lost shadow of peter-panning), ``shadow_map_transparent``.
+``shadow_map_biased`` (taps the bias decided, over every test made: the stored depth
+nearer than the point, but by no more than the bias, so lit only because of it: acne
+without it, or where it is too large the lost shadow of peter-panning),
+``shadow_map_transparent``.
 
 Points whose shading normal faces away from the light (N.L <= 0, the normal the shading
 mode lights with) are not marked: the model leaves them unlit anyway. Points outside a
