@@ -1,4 +1,5 @@
-"""The ``validation`` command line: ``validation compare`` and ``validation variant``."""
+"""The ``validation`` command line: ``validation compare``, ``validation stability`` and
+``validation variant``."""
 
 from __future__ import annotations
 
@@ -45,8 +46,30 @@ def build_parser() -> argparse.ArgumentParser:
                          "(default 144; 8 parts)")
     compare.add_argument("--physical-seed", type=int, metavar="S", help="seed of the physical reference (default 0)")
     compare.add_argument("--figure", metavar="PNG", help="with --physical: write a small figure of the gap here")
+    stability = sub.add_parser("stability", help="measure where each method fails and write the stability report",
+                               description="Render the scenes made to break each method (coplanar faces, "
+                               "interpenetrating polygons, slivers, the near plane, a light touching a surface, "
+                               "shadow-map bias, Gouraud shading, A-buffer depth complexity, Warnock's "
+                               "subdivision, back-face detection alone, the eye inside a closed object), measure "
+                               "each failure and write an offline HTML report with a figure per case and "
+                               "stability.json.")
+    stability.add_argument("--report", metavar="DIR", required=True, help="write index.html, the figures and "
+                           "stability.json here")
+    stability.add_argument("--quick", action="store_true", help="small images (the tests' sizes) and short sweeps")
+    stability.add_argument("--cases", type=_names, metavar="A,B,...", help="only these cases (default all: "
+                           f"{', '.join(_case_names())})")
     sub.add_parser("variant", help="say which Mitsuba variant would be used, and why")
     return parser
+
+
+def _case_names():
+    from .stability import CASES
+
+    return list(CASES)
+
+
+def _names(text):
+    return [name.strip() for name in text.split(",") if name.strip()]
 
 
 def main(argv=None) -> int:
@@ -57,6 +80,8 @@ def main(argv=None) -> int:
 
             print(choose_variant())
             return 0
+        if args.command == "stability":
+            return _stability(args)
         return _compare(args)
     except SceneError as exc:
         print(f"validation: error: {exc}", file=sys.stderr)
@@ -104,3 +129,17 @@ class Progress:
 
     def __call__(self, line: str):
         print(f"validation: {time.perf_counter() - self.start:5.1f} s  {line}", file=sys.stderr, flush=True)
+
+
+def _stability(args) -> int:
+    from .cache import ReferenceCache
+    from .stability import measure
+    from .stability_report import write_report
+    from .variant import chosen
+
+    cases = measure(args.cases, quick=args.quick, cache=ReferenceCache())
+    for case in cases:
+        print(f"{case.key}: {case.title} ({case.scene})")
+    index = write_report(cases, args.report, variant=chosen().variant, quick=args.quick)
+    print(f"report -> {index}")
+    return 0
