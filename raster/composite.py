@@ -25,9 +25,12 @@ and for the pixel the weight ``U`` not yet given (1 at the start).
   fragments in proportion to their estimates. Any other layer receives its estimates,
   scaled down to ``U`` if they exceed it.
 * A fragment of opacity ``1 - k_t`` receiving the visible area ``c`` adds
-  ``(1 - k_t) c I_refl``; then ``U -= (1 - k_t) c`` and ``t_k *= k_t`` at its
-  subsamples (the notes' ``I = (1 - k_t) I_refl + k_t I_trans``, per subsample). The
-  background receives the ``U`` left, so a pixel's weights are >= 0 and sum to 1.
+  ``(1 - k_t) c I_refl`` and passes ``T = k_t e^{-a d}`` of what lies behind it (the
+  notes' ``T = t e^{-a d}``; ``e^{-a d}`` is the fragment's ``transmittance``, 1 unless
+  its object absorbs); then ``U -= (1 - T) c`` and ``t_k *= T`` at its subsamples (the
+  notes' ``I = (1 - k_t) I_refl + T I_trans``, per subsample). The background receives
+  the ``U`` left, so a pixel's weights are >= 0 and sum to at most 1 (less what is
+  absorbed).
 
 So a pixel crossed by a single edge gets the exact areas: the near side its area, the
 surface behind (whole, or a mesh tiling the pixel) the rest; so do the triangles on
@@ -58,7 +61,8 @@ def coverage_weights(fragments: Fragments, opacity, surface) -> tuple[np.ndarray
     """Each fragment's weight (F,) and each pixel's background weight (H * W,).
 
     ``opacity`` (F,) is ``1 - k_t`` of each fragment's surface, ``surface`` (F,) its
-    object id (the notes' surface identifier). A pixel whose list is one opaque
+    object id (the notes' surface identifier); ``fragments.transmittance`` (or 1) the
+    ``e^{-a d}`` of each. A pixel whose list is one opaque
     fragment covering it wholly gives that fragment weight 1; the other lists are
     resolved by the rule of the module docstring, a block of lists at a time.
     """
@@ -68,6 +72,7 @@ def coverage_weights(fragments: Fragments, opacity, surface) -> tuple[np.ndarray
     left = np.where(count == 0, 1.0, 0.0)
     whole = (count[fragments.pixel] == 1) & (fragments.coverage == 1.0) & (opacity == 1.0)
     weight[whole] = 1.0
+    absorbed = None if fragments.transmittance is None else 1.0 - fragments.transmittance
     rows = np.flatnonzero(~whole)                       # the lists' fragments, by pixel then depth
     if len(rows) == 0:
         return weight, left
@@ -78,8 +83,10 @@ def coverage_weights(fragments: Fragments, opacity, surface) -> tuple[np.ndarray
     for block in np.split(np.arange(len(rows)), np.unique(first[at_list[at_list < len(first)]])):
         at = rows[block]
         pixels, local = np.unique(pixel[block], return_inverse=True)
+        # the share of what lies behind that each fragment takes: 1 - k_t e^{-a d}
+        blocks = None if absorbed is None else opacity[at] + (1.0 - opacity[at]) * absorbed[at]
         weight[at], left[pixels] = _resolve_lists(local, len(pixels), rank[block], fragments.mask[at],
-                                                  fragments.coverage[at], opacity[at], surface[at])
+                                                  fragments.coverage[at], opacity[at], surface[at], blocks)
     return weight, left
 
 
@@ -92,13 +99,15 @@ def blend(fragments: Fragments, weight, left, values, background) -> np.ndarray:
     return out
 
 
-def _resolve_lists(local, n_pixels, rank, mask, area, opacity, surface):
+def _resolve_lists(local, n_pixels, rank, mask, area, opacity, surface, blocks=None):
     """Weights (n,) of a block of list fragments and the background weight of their pixels.
 
     ``local`` (n,) is each fragment's pixel among the block's ``n_pixels``, ``rank`` its
-    place in its list. Two passes by the rule of the module docstring: the fragments'
-    layers, then front to back the k-th layer of every list at a time, with per pixel
-    the weight ``left`` not yet given and per subsample the transmittance.
+    place in its list, ``blocks`` (n,) the share ``1 - T`` of what lies behind it that it
+    takes (None: ``opacity``, nothing is absorbed). Two passes by the rule of the module
+    docstring: the fragments' layers, then front to back the k-th layer of every list at a
+    time, with per pixel the weight ``left`` not yet given and per subsample the
+    transmittance.
     """
     layer = layers(rank, mask, surface)
     transmittance = np.ones((n_pixels, SUBSAMPLES))
@@ -107,6 +116,7 @@ def _resolve_lists(local, n_pixels, rank, mask, area, opacity, surface):
     order = radix_sort(np.arange(len(layer)), layer)          # rows are by pixel, then rank
     for k, step in enumerate(np.split(order, np.cumsum(np.bincount(layer))[:-1])):
         p, m, a, alpha = local[step], mask[step], area[step], opacity[step]
+        beta = alpha if blocks is None else blocks[step]
         starts = np.flatnonzero(np.r_[True, p[1:] != p[:-1]])
         group = np.cumsum(np.r_[False, p[1:] != p[:-1]])
         pix = p[starts]
@@ -125,9 +135,17 @@ def _resolve_lists(local, n_pixels, rank, mask, area, opacity, surface):
         scale = np.minimum(1.0, u / np.where(total > 0, total, 1.0))
         cover = np.where((layer_area >= 1.0 - WHOLE)[group], u[group] * share, estimate * scale[group])
         weights[step] = weight = alpha * cover
-        left[pix] = np.maximum(u - np.bincount(group, weight), 0.0)
-        # A layer is one surface (one opacity) with disjoint masks.
-        transmittance[pix] = t * (1.0 - alpha[starts, None] * unpack(np.bitwise_or.reduceat(m, starts)))
+        left[pix] = np.maximum(u - np.bincount(group, weight if blocks is None else beta * cover), 0.0)
+        # A layer is one surface with disjoint masks: each subsample behind one fragment at most,
+        # which takes its share there; where the shares differ across a layer (an absorbing
+        # object's triangles, each its own e^{-a d}), fragment by fragment.
+        blocked = beta[starts, None] * unpack(np.bitwise_or.reduceat(m, starts))
+        mixed = [] if blocks is None else np.flatnonzero(np.maximum.reduceat(beta, starts)
+                                                          != np.minimum.reduceat(beta, starts))
+        if len(mixed):
+            rows = np.flatnonzero(np.isin(group, mixed))
+            blocked[mixed] = np.add.reduceat(beta[rows, None] * unpack(m[rows]), np.searchsorted(rows, starts[mixed]))
+        transmittance[pix] = t * (1.0 - blocked)
     return weights, left
 
 

@@ -5,7 +5,9 @@ A fragment is a piece of one image-space triangle seen in one pixel. The opaque 
 pixel, sampled at the pixel centre. The A-buffer hands on every surface that
 contributes to a pixel, each with its coverage (the area of the pixel it covers), its
 subsample mask, its depth and its shading point, and separately the fragments seen at
-the pixel centres (``centre``), from which the AOVs (object id, depth, normal) come.
+the pixel centres (``centre``), from which the AOVs (object id, depth, normal) come; for
+the surfaces of absorbing objects also the share of the light from behind that the
+object's interior lets through (``transmittance``).
 
 Everything else about a fragment follows from its triangle and its sample point: the
 object, the face, the barycentrics in the source triangle and the surface point
@@ -32,6 +34,10 @@ class Fragments:
         each pixel has one fragment that stands for all of it.
     mask : uint32 subsample coverage bits, or None.
     depth : float64 camera z that orders a pixel's fragments (nearest first), or None.
+    transmittance : float64 ``e^{-a d}`` of each fragment's object along the ray through its
+        sample point (``a`` its material's absorption, ``d`` the distance to where the ray
+        leaves a closed object; 1 for open surfaces and non-absorbing objects; ``k_t`` not
+        included), or None: 1 everywhere.
     centre : for methods with several fragments per pixel, the fragment seen at each
         pixel centre (None: these fragments are the centre ones).
     stats : what the method measured.
@@ -45,6 +51,7 @@ class Fragments:
     coverage: np.ndarray | None = None
     mask: np.ndarray | None = None
     depth: np.ndarray | None = None
+    transmittance: np.ndarray | None = None
     centre: "Fragments | None" = None
     stats: dict = field(default_factory=dict)
 

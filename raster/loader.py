@@ -60,7 +60,7 @@ def scene_from_dict(data: dict, source: str = "<scene>", base=Path(".")) -> Scen
         name = table.get("name")
         if name in materials:
             raise SceneError(where(source, label, "key 'name'", f"duplicate material name {name!r}"))
-        keys = {"name", "kd", "ka", "ks", "ns", "kt", "specular"}
+        keys = {"name", "kd", "ka", "ks", "ns", "kt", "absorption", "specular"}
         materials[name] = _build(source, label, table, keys, Material)
 
     objects = []

@@ -26,6 +26,10 @@ class Material:
     ks : RGB or scalar, specular coefficient (the specular colour); default 0.
     ns : float, the specular (Phong) exponent; default 32.
     kt : float in [0, 1], transparency coefficient; default 0 (opaque).
+    absorption : float >= 0, the absorption coefficient ``a`` per unit length (world units);
+        default 0. A closed object then passes ``k_t e^{-a d}`` of what lies behind it,
+        ``d`` the distance the pixel ray travels inside it (``hsr="abuffer"``); an open
+        surface has ``d = 0``. Only for transparent materials (``kt > 0``).
     specular : ``"blinn"`` (N.H, default) or ``"phong"`` (V.R).
     emission : RGB radiance the surface shows from its front side (black from behind),
         whatever lights it; default 0. It lights nothing: an area light's drawn surface
@@ -35,7 +39,7 @@ class Material:
     """
 
     def __init__(self, name="default", kd=(0.5, 0.5, 0.5), ka=None, ks=0.0, ns=32.0, kt=0.0, specular="blinn",
-                 emission=0.0):
+                 emission=0.0, absorption=0.0):
         if not isinstance(name, str) or not name:
             raise SceneError(f"material name: expected a non-empty string, got {name!r}")
         self.name = name
@@ -44,6 +48,10 @@ class Material:
         self.ks = validate.vector(ks, f"material {name!r} ks", nonnegative=True)
         self.ns = validate.number(ns, f"material {name!r} ns", low=0)
         self.kt = validate.number(kt, f"material {name!r} kt", low=0, high=1)
+        self.absorption = validate.number(absorption, f"material {name!r} absorption", low=0)
+        if self.absorption > 0 and self.kt == 0:
+            raise SceneError(f"material {name!r} absorption: applies to transparent materials only (kt > 0); "
+                             f"this material is opaque (kt = 0)")
         self.specular = validate.choice(specular, f"material {name!r} specular", SPECULAR_MODELS)
         self.emission = validate.vector(emission, f"material {name!r} emission", nonnegative=True)
         for array in (self.kd, self.ka, self.ks, self.emission):
@@ -57,7 +65,8 @@ class Material:
 
     def __repr__(self):
         return (f"Material({self.name!r}, kd={self.kd.tolist()}, ka={self.ka.tolist()}, ks={self.ks.tolist()}, "
-                f"ns={self.ns}, kt={self.kt}, specular={self.specular!r}, emission={self.emission.tolist()})")
+                f"ns={self.ns}, kt={self.kt}, absorption={self.absorption}, specular={self.specular!r}, "
+                f"emission={self.emission.tolist()})")
 
 
 class Object:
@@ -181,6 +190,7 @@ class Scene:
             "ks": np.array([m.ks for m in mats]),
             "ns": np.array([m.ns for m in mats]),
             "kt": np.array([m.kt for m in mats]),
+            "absorption": np.array([m.absorption for m in mats]),
             "phong": np.array([m.specular == "phong" for m in mats]),
             "emission": np.array([m.emission for m in mats]),
         }
@@ -226,7 +236,13 @@ def is_transparent(scene) -> bool:
     return any(o.material.kt > 0 for o in scene.objects)
 
 
+def absorbing(scene) -> np.ndarray:
+    """(O,) bool: the closed objects whose material absorbs (``absorption > 0``, so ``k_t > 0``);
+    an open surface has no inside to absorb in."""
+    return (scene.materials["absorption"] > 0) & np.array([not o.two_sided for o in scene.objects])
+
+
 def material_table(scene) -> dict[str, np.ndarray]:
     """Per-object material coefficients stacked into arrays indexed by object id:
-    ``ka``, ``kd``, ``ks``, ``emission`` (O, 3), ``ns``, ``kt`` (O,), ``phong`` (O,) bool."""
+    ``ka``, ``kd``, ``ks``, ``emission`` (O, 3), ``ns``, ``kt``, ``absorption`` (O,), ``phong`` (O,) bool."""
     return scene.materials

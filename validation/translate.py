@@ -18,6 +18,18 @@
   other than inverse-square, Warn's spotlights) are left out; :func:`physical_gaps` names
   them. Each light gives its own emitter (``light.twin``). With
   ``transparency=True`` materials with ``k_t > 0`` are wrapped in ``mask``.
+* Closed transparent objects, ``transparency=True``: the raster's one layer, ``(1 - k_t)
+  I_front + k_t e^{-a d} I_behind``. A ``mask`` on every face would apply ``k_t`` where a
+  camera ray enters and again where it leaves (``k_t^2``), so the mesh is split by the
+  raster's back-face test from the eye: the faces turned towards the eye (where camera
+  rays enter) keep the masked BSDF under the object's name, the others (where they leave)
+  get Mitsuba's ``null`` BSDF as a second shape, ``"<name> exit"``. With absorption ``a >
+  0`` both carry the object's interior, a ``homogeneous`` medium of ``sigma_t = a`` and
+  ``albedo = 0`` (pure absorption: ``volpath`` passes a ray through a length ``d`` of it
+  with probability ``e^{-a d}``). The split is made for the camera: a shadow ray crossing
+  such an object meets the mask once per eye-facing face it crosses (0 to 2 per passage,
+  where the raster's shadow volumes pass ``k_t`` once and do not absorb), and ``prim_index``
+  counts the faces of each part.
 * Lights come from ``light.twin(plugins)``, one emitter or several (an area light's
   textbook twin is one ``textbook_patch`` per sample), keyed by :func:`light_emitters`.
   Mitsuba's ``area`` emitter (an area light's physical twin) lives on a shape: it is given
@@ -81,7 +93,9 @@ def to_mitsuba(scene: Scene, plugins: str = "textbook", spp: int = 1, lights=Non
     spp : samples per pixel, k*k for a k x k supersampled reference.
     lights : indices of the lights to include (default: all).
     transparency : wrap the BSDF of every material with ``k_t > 0`` in ``mask`` of opacity
-        ``1 - k_t`` and use ``volpath`` with ``max_depth = 2`` (direct light seen through
+        ``1 - k_t`` (closed objects: on the faces turned towards the eye only, the others
+        ``null``, with an absorbing medium inside when ``absorption > 0``; see the module
+        docstring) and use ``volpath`` with ``max_depth = 2`` (direct light seen through
         the masks, which are null interactions, not bounces). Otherwise transparent
         materials are opaque, as in the raster's opaque methods.
 
@@ -129,10 +143,18 @@ def to_mitsuba(scene: Scene, plugins: str = "textbook", spp: int = 1, lights=Non
                 raise SceneError(f"to_mitsuba: light {i}'s twin is an area emitter, but the light has no surface")
             carried[surface[0]] = {**emitter, "id": key}
     reserved = set(result) | {light_key(i) for i in range(len(scene.lights))} | set(emitters) | {"ambient"}
+    tri = scene.triangles                   # the raster's back-face test: faces turned towards the eye
+    towards = np.einsum("ij,ij->i", tri.world[:, 0] - scene.camera.eye, tri.cross) < 0
     for k, obj in enumerate(scene.objects):
-        if obj.name in reserved:
-            raise SceneError(f"to_mitsuba: object name {obj.name!r} is reserved in the Mitsuba scene dictionary")
-        result[obj.name] = _mesh(mi, obj, _bsdf(mi, obj, plugins, transparency), carried.get(k))
+        bsdf = _bsdf(mi, obj, plugins, transparency)
+        if transparency and obj.material.kt > 0 and not obj.two_sided:
+            shapes = _one_layer(mi, obj, bsdf, towards[tri.object == k])
+        else:
+            shapes = {obj.name: _mesh(mi, obj, bsdf, carried.get(k))}
+        for key, shape in shapes.items():
+            if key in reserved or key in result:
+                raise SceneError(f"to_mitsuba: object name {key!r} is reserved in the Mitsuba scene dictionary")
+            result[key] = shape
     if transparency and is_transparent(scene):
         result["integrator"] = {"type": "volpath", "max_depth": 2}
     result.update(emitters)
@@ -155,18 +177,36 @@ def _bsdf(mi, obj, plugins, transparency):
     return mi.load_dict(bsdf)
 
 
-def _mesh(mi, obj, bsdf, emitter=None):
+def _one_layer(mi, obj, bsdf, entry) -> dict:
+    """A closed transparent object's twin (see the module docstring): {key: shape} for its
+    faces where ``entry`` (M,) holds, turned towards the eye (masked ``bsdf``), and the
+    others (``null``), each with the absorbing interior when the material absorbs; a part
+    without faces is left out."""
+    mesh, a = obj.mesh, obj.material.absorption
+    interior = mi.load_dict({"type": "homogeneous", "sigma_t": a, "albedo": 0.0}) if a > 0 else None
+    parts = {obj.name: (entry, bsdf), f"{obj.name} exit": (~entry, mi.load_dict({"type": "null"}))}
+    return {key: _mesh(mi, obj, part_bsdf, faces=mesh.faces[faces], name=key, interior=interior)
+            for key, (faces, part_bsdf) in parts.items() if faces.any()}
+
+
+def _mesh(mi, obj, bsdf, emitter=None, faces=None, name=None, interior=None):
+    """``obj``'s mesh (or its ``faces``) as a Mitsuba shape of id ``name`` (default the
+    object's name), with ``bsdf``, an area ``emitter`` and an ``interior`` medium if given."""
     mesh = obj.mesh
+    faces = mesh.faces if faces is None else faces
+    name = obj.name if name is None else name
     smooth = not mesh.is_faceted
     props = mi.Properties()
-    props.set_id(obj.name)
+    props.set_id(name)
     props["bsdf"] = bsdf
     if emitter is not None:
         props["emitter"] = mi.load_dict(emitter)
-    shape = mi.Mesh(obj.name, len(mesh.vertices), len(mesh.faces), props=props, has_vertex_normals=smooth)
+    if interior is not None:
+        props["interior"] = interior
+    shape = mi.Mesh(name, len(mesh.vertices), len(faces), props=props, has_vertex_normals=smooth)
     params = mi.traverse(shape)
     params["vertex_positions"] = np.ravel(mesh.vertices).astype(np.float32)
-    params["faces"] = np.ravel(mesh.faces).astype(np.uint32)
+    params["faces"] = np.ravel(faces).astype(np.uint32)
     if smooth:
         params["vertex_normals"] = np.ravel(mesh.vertex_normals).astype(np.float32)
     params.update()

@@ -43,9 +43,23 @@ The fragments, with their masks, areas, depths and shading points, are handed on
 transparency). A pixel's list keeps only what can be seen: behind a whole-pixel opaque
 nearest fragment (the notes' single-surface pixel) nothing is kept.
 
-Transparency is per surface, as in the notes: ``k_t`` stands for the whole object
-(``T = t e^{-ad}`` folded into one coefficient). A closed transparent object adds its
-front faces only (its back faces are culled in object space like every method's).
+Transparency follows the notes' ``T = t e^{-a d}``: a closed transparent object is one
+layer, its front surface of opacity ``1 - k_t`` (``t = k_t``), and what lies behind it is
+seen through ``k_t e^{-a d}``, ``a`` its material's absorption and ``d`` the distance the
+ray travels inside it. An open surface (a pane) is one layer with ``d = 0``. For closed
+objects with ``a > 0`` the back faces, which object space culls for every method, are
+rasterised here too (the *exit* fragments, in the same table and bound as the others):
+each fragment of such an object's front faces finds, among the exit fragments of the
+same object in its pixel, the exit triangle that the ray through its sample point meets
+first behind it (``z_exit > z``), and ``d = (z_exit - z) |r|`` with ``r`` the ray's
+camera-space direction scaled to ``r_z = 1``. So a non-convex object, or several, is
+one such layer per entry of the ray. The fragments carry ``transmittance = e^{-a d}``
+(:class:`raster.fragments.Fragments`); the exit fragments are dropped once used: they
+add no colour and no coverage. Where the ray starts inside an object (the eye inside
+it, or the near plane cutting it open) it meets an exit with no entry before it: that
+stretch absorbs nothing and has no ``k_t``, as the cut-open objects of every method show
+what lies behind them (``stats["absorbing_cut"]`` counts the objects the near plane
+cuts or that hold the eye).
 
 Memory grows with the fragments (depth complexity times fill): the method counts them
 while it builds the table and refuses beyond ``max_fragments`` with a SceneError.
@@ -53,11 +67,15 @@ while it builds the table and refuses beyond ``max_fragments`` with a SceneError
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
-from ..arrays import radix_sort
+from ..arrays import expand, radix_sort
 from ..errors import SceneError
 from ..fragments import Fragments
+from ..geometry import prepare
+from ..scene import absorbing
 from . import depthkey
 from .depthkey import span_base
 from .rasterize import fragments as expand_spans
@@ -73,36 +91,142 @@ MAX_FRAGMENTS = 20_000_000
 BYTES_PER_FRAGMENT = 184
 #: Work per batch of triangles, in (subsample row, pixel) pieces.
 BATCH_PIECES = 1 << 20
+#: An exit triangle counts for a point it misses by at most this, in pixels (rounding on shared sides).
+INSIDE_TOLERANCE = 1e-6
+#: An exit counts as behind a point when its camera z is at least the point's less this, relative.
+DEPTH_TOLERANCE = 1e-9
 
 
 def visible(scene, geometry, max_fragments=None) -> Fragments:
     """The A-buffer's fragment lists and, separately, the fragments seen at the pixel centres.
 
-    ``stats`` has ``fragments`` (all (pixel, triangle) pairs made), ``fragments_per_pixel_mean``
-    (over all pixels) and ``_max``, ``slivers`` (fragments with area but no subsample),
-    ``single_pixels`` (the nearest fragment opaque and whole: nothing kept behind it),
-    ``list_pixels``, ``hidden_fragments`` (dropped behind a single surface),
-    ``fragment_bound``.
+    ``stats`` has ``fragments`` (all (pixel, triangle) pairs made, exit fragments included),
+    ``fragments_per_pixel_mean`` (over all pixels) and ``_max``, ``slivers`` (fragments with
+    area but no subsample), ``single_pixels`` (the nearest fragment opaque and whole:
+    nothing kept behind it), ``list_pixels``, ``hidden_fragments`` (dropped behind a single
+    surface), ``fragment_bound``; with absorbing objects also ``exit_fragments``,
+    ``absorbing_fragments`` (front fragments given ``e^{-a d}``), ``absorbing_no_exit``
+    (those whose point no exit triangle behind it contains: the one nearest to containing
+    it is used, or ``d = 0`` when none lies behind) and ``absorbing_cut``.
     """
-    frags, covers_centre = fragment_table(scene, geometry, max_fragments)
-    chosen = centre_choice(frags.pixel, covers_centre)
+    exits = exit_faces(scene, geometry)
+    joined = geometry if exits is None else replace(
+        geometry, **{k: np.concatenate([getattr(geometry, k), getattr(exits, k)])
+                     for k in ("source", "camera", "xy", "bary")})
+    frags, covers_centre = fragment_table(scene, joined, max_fragments)
+    front = frags.triangle < len(geometry)
+    chosen = centre_choice(frags.pixel, covers_centre & front)
     width, height = frags.width, frags.height
-    count = np.bincount(frags.pixel, minlength=width * height)
+    rows = np.flatnonzero(front)
     first = np.zeros(len(frags), dtype=bool)
-    first[(np.cumsum(count) - count)[count > 0]] = True
-    kt = np.array([o.material.kt for o in scene.objects])
-    opaque = kt[geometry.object[geometry.source[frags.triangle]]] == 0
+    first[rows[np.diff(frags.pixel[rows], prepend=-1) != 0]] = True
+    kt = scene.materials["kt"]
+    opaque = front & (kt[joined.object[joined.source[frags.triangle]]] == 0)
     single = first & opaque & (frags.coverage == 1.0)
     single_pixel = np.zeros(width * height, dtype=bool)
     single_pixel[frags.pixel[single]] = True
-    keep = np.flatnonzero(single | ~single_pixel[frags.pixel])
+    listed = single | ~single_pixel[frags.pixel]
+    keep = np.flatnonzero(listed & front)
     stats = frags.stats
-    stats.update(single_pixels=int(single.sum()),
-                 list_pixels=int(np.count_nonzero(count > 0) - single.sum()),
-                 hidden_fragments=int(len(frags) - len(keep)))
-    return Fragments(width, height, frags.pixel[keep], frags.triangle[keep], point=frags.point[keep],
-                     coverage=frags.coverage[keep], mask=frags.mask[keep], depth=frags.depth[keep],
-                     centre=Fragments(width, height, frags.pixel[chosen], frags.triangle[chosen]), stats=stats)
+    stats.update(single_pixels=int(single.sum()), list_pixels=int(first.sum() - single.sum()),
+                 hidden_fragments=int(len(rows) - len(keep)))
+    out = Fragments(width, height, frags.pixel[keep], frags.triangle[keep], point=frags.point[keep],
+                    coverage=frags.coverage[keep], mask=frags.mask[keep], depth=frags.depth[keep],
+                    centre=Fragments(width, height, frags.pixel[chosen], frags.triangle[chosen]), stats=stats)
+    if exits is not None:
+        exit_rows = np.flatnonzero(listed & ~front)
+        out.transmittance = interior_transmittance(scene, joined, out, frags.pixel[exit_rows],
+                                                   frags.triangle[exit_rows], stats)
+        stats.update(exit_fragments=int(np.count_nonzero(~front)), absorbing_cut=cut_open(scene, exits))
+    return out
+
+
+def exit_faces(scene, geometry):
+    """The back faces of the absorbing objects as image-space triangles (a
+    :class:`raster.geometry.Geometry` of them alone), or None when no object absorbs."""
+    objects = absorbing(scene)
+    if not objects.any():
+        return None
+    every = prepare(scene, geometry.view, cull_backfaces=False, objects=objects)
+    back = np.flatnonzero(every.backfacing[every.source])
+    return replace(every, source=every.source[back], camera=every.camera[back], xy=every.xy[back],
+                   bary=every.bary[back])
+
+
+def cut_open(scene, exits) -> int:
+    """The absorbing objects a pixel ray can start inside: those the near plane cuts
+    (their camera z spans it) or that hold the eye (their back faces are all of them)."""
+    view = exits.view
+    z = (scene.triangles.world - view.eye) @ view.rotation[2]
+    objects = scene.triangles.object
+    cut = np.zeros(len(scene.objects), dtype=bool)
+    cut[objects[(z.min(axis=1) < view.near) & (z.max(axis=1) > view.near)]] = True
+    every = np.bincount(objects, minlength=len(scene.objects))
+    facing_away = np.bincount(objects[exits.backfacing], minlength=len(scene.objects))
+    holds_eye = (every == facing_away) & (every > 0)
+    return int(np.count_nonzero(absorbing(scene) & (cut | holds_eye)))
+
+
+def interior_transmittance(scene, geometry, frags, exit_pixel, exit_triangle, stats) -> np.ndarray:
+    """``e^{-a d}`` (F,) for the fragments ``frags`` of ``geometry`` (1 where their object
+    does not absorb), from the exit fragments ``exit_pixel``, ``exit_triangle`` (see the
+    module docstring).
+
+    Each absorbing fragment is paired with every exit fragment of its object in its pixel;
+    an exit counts when it lies behind the fragment's point along the ray (``z_exit >=
+    z (1 - DEPTH_TOLERANCE)``) and its triangle contains the point (within
+    ``INSIDE_TOLERANCE`` pixels): the nearest such one is the ray's exit. A point that no
+    exit triangle contains (rounding on a silhouette) takes the exit triangle nearest to
+    containing it.
+    """
+    n_objects = len(scene.objects)
+    objects = geometry.object[geometry.source]
+    absorption = scene.materials["absorption"] * absorbing(scene)
+    rows = np.flatnonzero(absorption[objects[frags.triangle]] > 0)
+    exit_key = exit_pixel * n_objects + objects[exit_triangle]
+    order = np.argsort(exit_key, kind="stable")
+    exit_key = exit_key[order]
+    key = frags.pixel[rows] * n_objects + objects[frags.triangle[rows]]
+    lo = np.searchsorted(exit_key, key, side="left")
+    run, offset = expand(np.searchsorted(exit_key, key, side="right") - lo)
+    candidate = exit_triangle[order[lo[run] + offset]]
+    x, y = frags.point[rows, 0], frags.point[rows, 1]
+    z = _depth_at(geometry, frags.triangle[rows], x, y)
+    z_exit = _depth_at(geometry, candidate, x[run], y[run])
+    behind = z_exit >= z[run] * (1 - DEPTH_TOLERANCE)
+    margin = _inside_margin(geometry.xy[candidate], x[run], y[run])
+    inside = behind & (margin >= -INSIDE_TOLERANCE)
+    # Per fragment the first of its candidates by: inside (nearest first), behind (nearest
+    # to containing the point first), the others.
+    rank = np.where(inside, 0, np.where(behind, 1, 2))
+    pick = np.lexsort((np.where(inside, z_exit, -margin), rank, run))
+    pick = pick[np.diff(run[pick], prepend=-1) != 0]
+    found = rank[pick] < 2
+    length = np.linalg.norm(geometry.view.pixel_directions(x, y), axis=-1)
+    d = np.zeros(len(rows))
+    at = run[pick[found]]
+    d[at] = np.maximum(z_exit[pick[found]] - z[at], 0.0) * length[at]
+    out = np.ones(len(frags))
+    out[rows] = np.exp(-absorption[objects[frags.triangle[rows]]] * d)
+    stats.update(absorbing_fragments=len(rows), absorbing_no_exit=int(len(rows) - np.count_nonzero(rank[pick] == 0)))
+    return out
+
+
+def _depth_at(geometry, triangle, x, y) -> np.ndarray:
+    """Camera z (n,) of image-space triangles ``triangle`` at image points ``x``, ``y`` (their planes)."""
+    a, b, c = inverse_depth_planes(geometry.xy[triangle], geometry.depth[triangle])
+    return 1.0 / (a * x + b * y + c)
+
+
+def _inside_margin(xy, x, y) -> np.ndarray:
+    """Per triangle ``xy`` (n, 3, 2) the signed distance in pixels from the point ``x``, ``y``
+    to its nearest side: positive inside, either winding."""
+    corner = xy - np.stack([x, y], axis=-1)[:, None, :]
+    edge = np.roll(xy, -1, axis=1) - xy
+    cross = edge[..., 0] * corner[..., 1] - edge[..., 1] * corner[..., 0]
+    winding = np.sign(edge[:, 0, 0] * edge[:, 1, 1] - edge[:, 0, 1] * edge[:, 1, 0])
+    margin = np.min(-winding[:, None] * cross / np.maximum(np.linalg.norm(edge, axis=-1), 1e-300), axis=1)
+    return np.where(winding == 0, -np.inf, margin)      # a degenerate triangle contains nothing
 
 
 def centre_choice(pixel, covers_centre) -> np.ndarray:

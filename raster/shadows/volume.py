@@ -36,8 +36,11 @@ surface on its ray. Caps are counted where needed, so the count is exact for pol
 Transparency: the counts are kept per distinct k_t of the occluders; a sample passes
 ``prod k_t ** count`` (opaque occluders k_t = 0 block it wholly), so its blocked
 fraction is ``1 - prod k_t ** count``. A closed transparent object is one layer per
-passage. Samples whose ``N . L <= 0`` (shading normal) are not marked: the model leaves
-them unlit already.
+passage. Absorption is not applied to shadows: counts say how many volumes a shadow ray
+is in, not how far it travels inside an object, so an absorbing object passes ``k_t``
+per passage like any transparent one, without its ``e^{-a d}``
+(``stats["shadow_volume_unabsorbed"]`` counts such objects). Samples whose ``N . L <= 0``
+(shading normal) are not marked: the model leaves them unlit already.
 """
 
 from __future__ import annotations
@@ -52,6 +55,7 @@ from .. import validate
 from ..arrays import expand, radix_sort
 from ..errors import SceneError
 from ..hsr.rasterize import edge_x, sorted_vertices, spans
+from ..scene import absorbing
 
 #: Pixels beyond the image at which the viewing pyramid's side planes clip the polygons.
 MARGIN = 2.0
@@ -73,6 +77,8 @@ class ShadowVolumes:
         self.casters = casters(scene)
         self.caps = cap_objects(scene, geometry.view, fragments)
         self._volumes = {}
+        #: the absorbing objects, whose shadows pass k_t without e^{-a d} (module docstring)
+        self.stats = {"shadow_volume_unabsorbed": int(np.count_nonzero(absorbing(scene)))}
 
     def blocked(self, light_index, samples, points, normal):
         facing = np.einsum("snj,nj->sn", samples.direction, normal) > 0
