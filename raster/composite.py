@@ -140,10 +140,9 @@ def _resolve_lists(local, n_pixels, rank, mask, area, opacity, surface, blocks=N
         # which takes its share there; where the shares differ across a layer (an absorbing
         # object's triangles, each its own e^{-a d}), fragment by fragment.
         blocked = beta[starts, None] * unpack(np.bitwise_or.reduceat(m, starts))
-        mixed = [] if blocks is None else np.flatnonzero(np.maximum.reduceat(beta, starts)
-                                                          != np.minimum.reduceat(beta, starts))
-        if len(mixed):
-            rows = np.flatnonzero(np.isin(group, mixed))
+        mixed = False if blocks is None else np.maximum.reduceat(beta, starts) != np.minimum.reduceat(beta, starts)
+        if np.any(mixed):
+            rows = np.flatnonzero(mixed[group])
             blocked[mixed] = np.add.reduceat(beta[rows, None] * unpack(m[rows]), np.searchsorted(rows, starts[mixed]))
         transmittance[pix] = t * (1.0 - blocked)
     return weights, left

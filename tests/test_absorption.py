@@ -154,6 +154,22 @@ def test_several_objects_and_a_non_convex_one_absorb_per_layer():
     assert img.stats["absorbing_no_exit"] == 0
 
 
+def test_the_composite_passes_k_t_e_ad_per_subsample_of_each_fragment():
+    """One pixel: a transparent layer of two triangles (k_t = 0.6), each over half the
+    subsamples with its own e^{-a d} (0.5 and 0.2), in front of an opaque surface in two
+    halves. Each half behind receives k_t e^{-a d} of the triangle in front of it, and what
+    is absorbed goes to no one: weights 0.4 * 0.5 each in front, 0.6 * 0.5 * 0.5 and
+    0.6 * 0.2 * 0.5 behind, nothing left for the background."""
+    low, high = 0x0000FFFF, 0xFFFF0000
+    frags = raster.fragments.Fragments(1, 1, np.zeros(4, dtype=np.int64), np.arange(4),
+                                       point=np.full((4, 2), 0.5), coverage=np.full(4, 0.5),
+                                       mask=np.array([low, high, low, high], dtype=np.uint32),
+                                       depth=np.array([1.0, 1.0, 2.0, 2.0]),
+                                       transmittance=np.array([0.5, 0.2, 1.0, 1.0]))
+    weight, left = raster.composite.coverage_weights(frags, np.array([0.4, 0.4, 1.0, 1.0]), np.array([0, 0, 1, 1]))
+    assert np.allclose(weight, [0.2, 0.2, 0.15, 0.06], rtol=1e-12) and np.allclose(left, 0.0, atol=1e-15)
+
+
 # ----------------------------------------------------------------------------- what stays as it was
 
 

@@ -183,50 +183,58 @@ def interior_transmittance(scene, geometry, frags, exit_pixel, exit_triangle, st
     objects = geometry.object[geometry.source]
     absorption = scene.materials["absorption"] * absorbing(scene)
     rows = np.flatnonzero(absorption[objects[frags.triangle]] > 0)
+    entry = frags.triangle[rows]
     exit_key = exit_pixel * n_objects + objects[exit_triangle]
     order = np.argsort(exit_key, kind="stable")
     exit_key = exit_key[order]
-    key = frags.pixel[rows] * n_objects + objects[frags.triangle[rows]]
+    key = frags.pixel[rows] * n_objects + objects[entry]
     lo = np.searchsorted(exit_key, key, side="left")
     run, offset = expand(np.searchsorted(exit_key, key, side="right") - lo)
-    candidate = exit_triangle[order[lo[run] + offset]]
+    triangles, candidate = np.unique(exit_triangle, return_inverse=True)
+    candidate = candidate[order[lo[run] + offset]]          # index into ``triangles``
     x, y = frags.point[rows, 0], frags.point[rows, 1]
-    z = _depth_at(geometry, frags.triangle[rows], x, y)
-    z_exit = _depth_at(geometry, candidate, x[run], y[run])
+    z = 1.0 / _plane_at(inverse_depth_planes(geometry.xy[entry], geometry.depth[entry]), slice(None), x, y)
+    z_exit = 1.0 / _plane_at(inverse_depth_planes(geometry.xy[triangles], geometry.depth[triangles]), candidate,
+                             x[run], y[run])
+    sides = _inward_sides(geometry.xy[triangles])
+    margin = np.min([_plane_at(side, candidate, x[run], y[run]) for side in sides], axis=0)
     behind = z_exit >= z[run] * (1 - DEPTH_TOLERANCE)
-    margin = _inside_margin(geometry.xy[candidate], x[run], y[run])
     inside = behind & (margin >= -INSIDE_TOLERANCE)
     # Per fragment the first of its candidates by: inside (nearest first), behind (nearest
     # to containing the point first), the others.
     rank = np.where(inside, 0, np.where(behind, 1, 2))
     pick = np.lexsort((np.where(inside, z_exit, -margin), rank, run))
     pick = pick[np.diff(run[pick], prepend=-1) != 0]
-    found = rank[pick] < 2
-    length = np.linalg.norm(geometry.view.pixel_directions(x, y), axis=-1)
+    pick = pick[rank[pick] < 2]
+    at = run[pick]
     d = np.zeros(len(rows))
-    at = run[pick[found]]
-    d[at] = np.maximum(z_exit[pick[found]] - z[at], 0.0) * length[at]
+    ray_length = np.linalg.norm(geometry.view.pixel_directions(x[at], y[at]), axis=-1)     # per unit camera z
+    d[at] = np.maximum(z_exit[pick] - z[at], 0.0) * ray_length
     out = np.ones(len(frags))
-    out[rows] = np.exp(-absorption[objects[frags.triangle[rows]]] * d)
+    out[rows] = np.exp(-absorption[objects[entry]] * d)
     stats.update(absorbing_fragments=len(rows), absorbing_no_exit=int(len(rows) - np.count_nonzero(rank[pick] == 0)))
     return out
 
 
-def _depth_at(geometry, triangle, x, y) -> np.ndarray:
-    """Camera z (n,) of image-space triangles ``triangle`` at image points ``x``, ``y`` (their planes)."""
-    a, b, c = inverse_depth_planes(geometry.xy[triangle], geometry.depth[triangle])
-    return 1.0 / (a * x + b * y + c)
+def _plane_at(plane, index, x, y) -> np.ndarray:
+    """``a x + b y + c`` at points ``x``, ``y`` (n,) of the linear functions ``plane`` = (a, b, c)
+    (each (T,)) picked by ``index``."""
+    a, b, c = plane
+    return a[index] * x + b[index] * y + c[index]
 
 
-def _inside_margin(xy, x, y) -> np.ndarray:
-    """Per triangle ``xy`` (n, 3, 2) the signed distance in pixels from the point ``x``, ``y``
-    to its nearest side: positive inside, either winding."""
-    corner = xy - np.stack([x, y], axis=-1)[:, None, :]
+def _inward_sides(xy):
+    """Per triangle ``xy`` (T, 3, 2) its three sides as linear functions (a, b, c) of the image
+    point: the signed distance in pixels to the side's line, positive inside (either
+    winding); a degenerate triangle's are -inf everywhere (it contains nothing)."""
     edge = np.roll(xy, -1, axis=1) - xy
-    cross = edge[..., 0] * corner[..., 1] - edge[..., 1] * corner[..., 0]
-    winding = np.sign(edge[:, 0, 0] * edge[:, 1, 1] - edge[:, 0, 1] * edge[:, 1, 0])
-    margin = np.min(-winding[:, None] * cross / np.maximum(np.linalg.norm(edge, axis=-1), 1e-300), axis=1)
-    return np.where(winding == 0, -np.inf, margin)      # a degenerate triangle contains nothing
+    winding = np.sign(edge[:, 0, 0] * edge[:, 1, 1] - edge[:, 0, 1] * edge[:, 1, 0])[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = winding / np.linalg.norm(edge, axis=-1)
+    a, b = -edge[..., 1] * scale, edge[..., 0] * scale
+    c = np.where(winding == 0, -np.inf, -(a * xy[..., 0] + b * xy[..., 1]))
+    a, b = np.where(winding == 0, 0.0, a), np.where(winding == 0, 0.0, b)
+    return [(a[:, k], b[:, k], c[:, k]) for k in range(3)]
 
 
 def centre_choice(pixel, covers_centre) -> np.ndarray:
