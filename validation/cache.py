@@ -57,7 +57,7 @@ def scene_digest(scene: Scene) -> str:
     for obj in scene.objects:
         m = obj.material
         put("object", obj.name, obj.mesh.vertices, obj.mesh.faces, obj.mesh.vertex_normals, obj.two_sided,
-            obj.emits_for, m.kd, m.ka, m.ks, m.ns, m.kt, m.specular, m.emission)
+            obj.emits_for, m.kd, m.ka, m.ks, m.ns, m.kt, m.specular, m.emission, m.absorption)
     for name, light in zip(scene.light_names, scene.lights):
         put("light", name, *light.digest())
     put("ambient", scene.ambient, "background", scene.background)
