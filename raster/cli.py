@@ -64,6 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--shading", help="with --frame: comma-separated subset of flat,gouraud,phong (default all)")
     bench.add_argument("--no-exponent", action="store_true",
                        help="with --frame: skip the frame-time exponent (W1-lit, Phong, 256x256 to 2048x2048)")
+    bench.add_argument("--no-shadows", action="store_true",
+                       help="with --frame: skip the cost of shadow maps and volumes and of an area light's samples")
     bench.add_argument("--repeats", type=int, default=11,
                        help="timed runs per workload and side, NumPy and OpenGL interleaved (default 11)")
     bench.add_argument("--methods", default="zbuffer",
@@ -91,7 +93,8 @@ def _bench(args) -> int:
     from .bench import run_bench
 
     if not args.frame:
-        for flag, given in (("--shading", args.shading is not None), ("--no-exponent", args.no_exponent)):
+        for flag, given in (("--shading", args.shading is not None), ("--no-exponent", args.no_exponent),
+                            ("--no-shadows", args.no_shadows)):
             if given:
                 raise SceneError(f"bench {flag}: applies with --frame only")
 
@@ -100,7 +103,8 @@ def _bench(args) -> int:
 
     return run_bench(workloads=names(args.workloads), repeats=args.repeats, methods=names(args.methods),
                      use_gl=not args.no_gl, frame=args.frame, shading=names(args.shading),
-                     exponent=not args.no_exponent, json_path=args.json, scale=args.scale)
+                     exponent=not args.no_exponent, shadows=not args.no_shadows, json_path=args.json,
+                     scale=args.scale)
 
 
 def _render(args) -> int:

@@ -160,6 +160,11 @@ def test_run_bench_frame_prints_the_table_and_writes_json(tmp_path, monkeypatch)
     assert len(fit["median_s"]) == 4 and all(len(t) == 2 for t in fit["times_s"])
     assert fit["exponent"] == pytest.approx(frame_exponent(fit["pixels"], fit["median_s"]))
     assert f"{fit['exponent']:.3f}" in text
+    shadows = result["shadows"]
+    assert shadows["methods"] == ["none", "map", "volume"] and shadows["ratio"][0] == 1.0
+    assert all(len(t) == 2 for t in shadows["times_s"]) and "shadows (W1-lit, one point light" in text
+    area = result["area"]
+    assert area["samples"] == [1, 4, 16, 64] and area["per_sample_s"] > 0 and "ms per sample" in text
 
 
 @pytest.mark.skipif(NO_MODERNGL, reason="moderngl is not installed (pip install 'raster[bench]')")
@@ -185,13 +190,15 @@ def test_the_cli_runs_the_frame_bench_and_keeps_the_visibility_one(tmp_path, cap
     monkeypatch.setattr(timing, "WARM_UP_SECONDS", 0.0)
     path = tmp_path / "frame.json"
     assert main(["bench", "--frame", "--workloads", "W1-lit", "--shading", "flat,phong", "--no-exponent",
-                 "--repeats", "1", "--scale", "0.0625", "--no-gl", "--json", str(path)]) == 0
+                 "--no-shadows", "--repeats", "1", "--scale", "0.0625", "--no-gl", "--json", str(path)]) == 0
     result = json.loads(path.read_text())
     assert [r["mode"] for r in result["frames"]] == ["flat", "phong"] and result["exponent"] is None
+    assert result["shadows"] is None and result["area"] is None
     assert main(["bench", "--workloads", "W1", "--repeats", "1", "--scale", "0.0625", "--no-gl"]) == 0
     assert "Z-buffer visibility" in capsys.readouterr().out
     for argv, message in ((["bench", "--shading", "flat"], "--frame only"),
                           (["bench", "--no-exponent"], "--frame only"),
+                          (["bench", "--no-shadows"], "--frame only"),
                           (["bench", "--frame", "--methods", "scanline"], "visibility benchmark"),
                           (["bench", "--frame", "--workloads", "W1"], "W1-lit"),
                           (["bench", "--frame", "--shading", "toon"], "shading"),

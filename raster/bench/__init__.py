@@ -30,7 +30,7 @@ from .workloads import FRAME_WORKLOADS, WORKLOADS, Workload, build_workload
 
 
 def run_bench(workloads=None, repeats=11, methods=("zbuffer",), use_gl=True, *, frame=False, shading=None,
-              exponent=True, json_path=None, scale=1.0, out=None) -> int:
+              exponent=True, shadows=True, json_path=None, scale=1.0, out=None) -> int:
     """Run a benchmark and print its table; returns the exit code.
 
     Parameters
@@ -45,6 +45,8 @@ def run_bench(workloads=None, repeats=11, methods=("zbuffer",), use_gl=True, *, 
     frame : the whole-frame benchmark instead of the visibility one.
     shading : with ``frame``, the shading modes to time (default all of ``raster.shading.SHADING_MODES``).
     exponent : with ``frame``, also fit the frame-time exponent (W1-lit, Phong, four sizes).
+    shadows : with ``frame``, also time shadow maps and volumes against no shadows, and an
+        area light's cost per sample.
     json_path : also write the results there as JSON (atomically).
     scale : image sizes (W3's triangle count by its square, the sphere's segments) times this (tests).
     out : text stream for the table (default stdout).
@@ -82,7 +84,7 @@ def run_bench(workloads=None, repeats=11, methods=("zbuffer",), use_gl=True, *, 
             os.sched_setaffinity(0, {min(cpus)})    # both sides on one processor (the peer inherits it)
         with tempfile.TemporaryDirectory() as folder:
             if frame:
-                results = frames.run_frames(workloads, shading, repeats, gl_note, folder, scale, exponent)
+                results = frames.run_frames(workloads, shading, repeats, gl_note, folder, scale, exponent, shadows)
             else:
                 results = _visibility(workloads, methods, repeats, gl_note, folder, scale)
     finally:

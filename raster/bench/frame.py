@@ -23,7 +23,9 @@ Before a ratio is given the two images are compared: the ids must agree on at le
 ``MIN_ID_AGREEMENT`` of the pixels and the mean relative radiance difference on the
 pixels where they agree must be at most ``MAX_RADIANCE_DIFFERENCE`` (:func:`compare`).
 Each row also has the raster's peak memory over one frame (:func:`peak_memory`), and
-the run the frame-time exponent in the pixel count (:func:`frame_exponent`).
+the run the frame-time exponent in the pixel count (:func:`frame_exponent`), the cost of
+shadows (W1-lit's scene under its first point light, shadows none, map and volume) and
+the cost of an area light per sample (:func:`bench_shadows`, :func:`bench_area`).
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ import tracemalloc
 import numpy as np
 
 from ..errors import SceneError
-from ..lights import PointLight
+from ..lights import AreaLight, PointLight
 from ..render import render
 from .gl import clip_coordinates, started_peer, time_against
 from .table import columns, heading
@@ -47,6 +49,10 @@ MIN_ID_AGREEMENT = 0.999
 MAX_RADIANCE_DIFFERENCE = 1e-4
 #: Image sizes of the frame-time exponent (W1-lit, Phong), before ``scale``.
 EXPONENT_SIZES = (256, 512, 1024, 2048)
+#: Shadow methods timed against none.
+SHADOW_METHODS = ("none", "map", "volume")
+#: Area-light grids timed (n: n x n samples).
+AREA_GRIDS = (1, 2, 4, 8)
 
 RASTER_TIMED = ("raster.render(scene, shading=mode): the whole frame (object space, Z-buffer visibility, "
                 "surface points, shading, RGB and every AOV)")
@@ -290,16 +296,45 @@ def bench_exponent(repeats, scale) -> dict:
             "times_s": times, "exponent": frame_exponent(pixels, medians)}
 
 
-def run_frames(workloads, modes, repeats, gl_note, folder, scale, exponent) -> dict:
+def bench_shadows(repeats, scale) -> dict:
+    """W1-lit's scene under its first point light alone, rendered (Phong) with each of
+    ``SHADOW_METHODS`` in rounds: the medians, and each method's ratio to no shadows (the
+    median of the per-round ratios)."""
+    base = build_workload("W1-lit", scale).scene
+    scene = base.replace(lights=base.lights[:1])
+    times = in_rounds([lambda m=m: render(scene, shading="phong", shadows=m) for m in SHADOW_METHODS], repeats)
+    return {"workload": "W1-lit, one point light", "mode": "phong", "methods": list(SHADOW_METHODS),
+            "median_s": [float(np.median(t)) for t in times], "times_s": times,
+            "ratio": [float(np.median(np.divide(t, times[0]))) for t in times]}
+
+
+def bench_area(repeats, scale) -> dict:
+    """W1-lit's scene lit by a 1 x 1 area light above the ball instead of its point lights, at
+    each grid of ``AREA_GRIDS``, shadows none, in rounds; the cost per sample is the slope of
+    the median frame time against the number of samples (least squares)."""
+    base = build_workload("W1-lit", scale).scene
+    lamp = [[-0.5, 3, 0.5], [-0.5, 3, -0.5], [0.5, 3, -0.5], [0.5, 3, 0.5]]       # facing down
+    scenes = [base.replace(lights=[AreaLight(lamp, (8, 8, 8), samples=n)]) for n in AREA_GRIDS]
+    times = in_rounds([lambda s=s: render(s, shading="phong") for s in scenes], repeats)
+    medians = [float(np.median(t)) for t in times]
+    counts = [n * n for n in AREA_GRIDS]
+    return {"workload": "W1-lit, one area light", "mode": "phong", "grids": list(AREA_GRIDS), "samples": counts,
+            "median_s": medians, "times_s": times, "per_sample_s": float(np.polyfit(counts, medians, 1)[0])}
+
+
+def run_frames(workloads, modes, repeats, gl_note, folder, scale, exponent, shadows=True) -> dict:
     """The frame benchmark's results (see :func:`format_frames`)."""
     results = {"benchmark": "frame", "repeats": repeats, "raster_timed": RASTER_TIMED, "gl_timed": GL_TIMED,
                "gl": None, "min_id_agreement": MIN_ID_AGREEMENT, "max_radiance_difference": MAX_RADIANCE_DIFFERENCE,
-               "frames": [], "exponent": None}
+               "frames": [], "exponent": None, "shadows": None, "area": None}
     for name in workloads:
         rows, gl_note = bench_frame(name, modes, repeats, gl_note, folder, scale, results)
         results["frames"] += rows
     if exponent:
         results["exponent"] = bench_exponent(repeats, scale)
+    if shadows:
+        results["shadows"] = bench_shadows(repeats, scale)
+        results["area"] = bench_area(repeats, scale)
     results["gl_note"] = gl_note
     return results
 
@@ -333,5 +368,15 @@ def format_frames(results) -> str:
         times = ", ".join(f"{s}x{s} {1e3 * t:.1f} ms" for s, t in zip(fit["sizes"], fit["median_s"]))
         lines.append(f"frame-time exponent in the pixel count (raster.render, {fit['workload']} {fit['mode']}, "
                      f"slope of log time on log pixels): {fit['exponent']:.3f} ({times})")
+    shadows = results.get("shadows")
+    if shadows:
+        cost = ", ".join(f"{m} {1e3 * t:.1f} ms ({r:.2f}x)" for m, t, r in
+                         zip(shadows["methods"], shadows["median_s"], shadows["ratio"]))
+        lines.append(f"shadows ({shadows['workload']}, {shadows['mode']}; ratio to none, paired): {cost}")
+    area = results.get("area")
+    if area:
+        cost = ", ".join(f"{n}x{n} {1e3 * t:.1f} ms" for n, t in zip(area["grids"], area["median_s"]))
+        lines.append(f"area light ({area['workload']}, {area['mode']}): {1e3 * area['per_sample_s']:.2f} ms per "
+                     f"sample ({cost})")
     return "\n".join(lines) + "\n"
 
