@@ -61,7 +61,7 @@ def depth_in_place(key, key_layout, empty) -> np.ndarray:
     index_bits, shift = key_layout
     key >>= np.uint64(index_bits)
     key <<= shift
-    np.copyto(key, _INF_BITS, where=empty)
+    key[empty] = _INF_BITS                    # a masked set: faster than copyto(where=)
     return key.view(np.float64)
 
 

@@ -157,7 +157,7 @@ class KeyBuffer:
             block = flat[start:start + DECODE_PIXELS]
             empty = block == EMPTY
             depthkey.triangle(block, self.layout, out=ids[start:start + DECODE_PIXELS])
-            np.copyto(triangle[start:start + DECODE_PIXELS], -1, where=empty)
+            triangle[start:start + DECODE_PIXELS][empty] = -1       # (a masked set: faster than copyto)
             if depth:
                 depthkey.depth_in_place(block, self.layout, empty)
         triangle = triangle.reshape(keys.shape)
@@ -166,16 +166,13 @@ class KeyBuffer:
     def depth(self) -> np.ndarray:
         """(H, W) float64 camera z of each pixel's key (rounded down as in :func:`resolve_depth`),
         inf where nothing was drawn: the depth buffer alone, without the triangle ids."""
-        z = np.empty((self.height, self.width), dtype=np.uint64)
+        keys = self.keys[:self.height, :self.width]
         index_bits, shift = self.layout
-        rows = max(1, DECODE_PIXELS // self.width)
-        for start in range(0, self.height, rows):          # bands that stay in cache
-            out = z[start:start + rows]
-            band = self.keys[start:start + len(out), :self.width]
-            np.right_shift(band, np.uint64(index_bits), out=out)
-            out <<= shift
-            np.copyto(out, np.uint64(0x7FF0000000000000), where=band == EMPTY)
-        return z.view(np.float64)
+        z = keys >> np.uint64(index_bits)
+        z <<= shift
+        z = z.view(np.float64)
+        z[keys == EMPTY] = np.inf                           # a masked set: faster than copyto
+        return z
 
     def covered(self) -> tuple[np.ndarray, np.ndarray]:
         """The pixels (row * width + column, ascending) where a fragment was kept, and their
