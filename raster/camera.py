@@ -17,6 +17,9 @@ from .errors import SceneError
 
 #: The widest field of view a camera takes, in degrees.
 MAX_FOV = 179.9
+#: Triangles are never clipped nearer to the eye than this fraction of their own size
+#: (:meth:`Camera.clip_distance`): nearer, their image coordinates would overflow.
+NEAR_FLOOR = 1e-9
 
 
 class Camera:
@@ -70,6 +73,13 @@ class Camera:
     def with_size(self, size) -> "Camera":
         """The same camera with another image size (same horizontal field of view)."""
         return Camera(self.eye, self.target, self.up, self.fov, size, self.near)
+
+    def clip_distance(self, points) -> float:
+        """The distance from the eye of the plane that camera-space triangles ``points``
+        (T, 3, 3) are clipped at: ``near``, or, when larger, ``NEAR_FLOOR`` times the largest
+        camera-space coordinate of the triangles that cross it."""
+        cut = points[..., 2].min(axis=1, initial=np.inf) < self.near
+        return max(self.near, NEAR_FLOOR * float(np.abs(points[cut]).max(initial=0.0)))
 
     def to_camera(self, points) -> np.ndarray:
         """World points (..., 3) to camera space (right, down, forward)."""

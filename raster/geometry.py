@@ -133,10 +133,11 @@ class Geometry:
 
         Screen-space barycentrics ``l_k`` are linear in (x, y), ``l_k / z_k`` too, and so are
         their sums with the clipped vertices' barycentrics ``bary``: everything a fragment
-        needs is three linear functions, anchored at the first vertex for precision.
+        needs is three linear functions, anchored for precision at the first vertex moved
+        into the image (a vertex clipped at the near plane can lie far outside it).
         """
         x, y, inv_z = self.xy[..., 0], self.xy[..., 1], 1.0 / self.depth
-        ax, ay = x[:, 0], y[:, 0]
+        ax, ay = np.clip(x[:, 0], 0, self.view.width), np.clip(y[:, 0], 0, self.view.height)
         # Edge function of the side (i, j) opposite vertex k: l_k = (y_i - y_j) x + (x_j - x_i) y + ...
         i, j = [1, 2, 0], [2, 0, 1]
         per_x, per_y = y[:, i] - y[:, j], x[:, j] - x[:, i]             # (T, 3): d l_k / dx, d l_k / dy
@@ -195,7 +196,7 @@ def prepare(scene: Scene, camera: Camera | None = None, cull_backfaces: bool = T
 
     source = np.nonzero(keep)[0]
     camera_pts = cam.to_camera(tri.world[source])
-    source, camera_pts, bary, clipped = clip_near(source, camera_pts, cam.near)
+    source, camera_pts, bary, clipped = clip_near(source, camera_pts, cam.clip_distance(camera_pts))
     return Geometry(triangles=tri, view=cam, backfacing=backfacing, source=source, camera=camera_pts,
                     xy=cam.camera_to_image(camera_pts), bary=bary, culled=culled, clipped=clipped)
 
