@@ -45,13 +45,33 @@ def planar(shape, dtype) -> np.ndarray:
 
 
 def unit_and_length(v):
-    """Vectors (..., 3) scaled to unit length (zero vectors stay zero), and their lengths (...)."""
+    """Vectors (..., 3) scaled to unit length (zero vectors stay zero), and their lengths (...).
+
+    Lengths whose squares overflow or underflow the float type (beyond about 1e19 or below
+    1e-19 in float32) are taken again with each vector scaled by its largest component."""
     length = np.sqrt(dot(v, v))
+    if length.size and not (length.min() >= _SHORTEST[v.dtype.char] and length.max() < np.inf):
+        _robust_lengths(v, length)
     out = planar(v.shape[:-1], v.dtype)
     inverse = 1 / np.where(length == 0, 1, length)
     for k in range(3):
         np.multiply(v[..., k], inverse, out=out[..., k])
     return out, length
+
+
+#: The shortest length whose square is a normal number, per float type.
+_SHORTEST = {np.dtype(t).char: np.sqrt(np.finfo(t).tiny) for t in (np.float16, np.float32, np.float64)}
+
+
+def _robust_lengths(v, length):
+    """Recompute ``length`` in place where it is below ``_SHORTEST`` or inf, as m |v / m|,
+    m the largest component (0 for zero vectors)."""
+    bad = ~((length >= _SHORTEST[v.dtype.char]) & (length < np.inf))
+    w = v[bad]
+    largest = np.abs(w).max(axis=-1)
+    scaled = w / np.where(largest == 0, 1, largest)[..., None]
+    with np.errstate(over="ignore"):
+        length[bad] = largest * np.sqrt(dot(scaled, scaled))
 
 
 def unit(v):

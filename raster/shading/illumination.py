@@ -52,7 +52,7 @@ def light_terms(samples, normal, to_eye, ns, phong, unblocked=None) -> tuple[np.
 def _specular_cosine(n_dot_l, n_dot_v, l_dot_v, phong):
     """(S, n) Blinn's N.H or, where ``phong``, V.R, from the three cosines."""
     blinn = None
-    if not np.all(phong):
+    if not np.all(phong) or not np.size(phong):                 # no points: an empty array, not None
         length = np.sqrt(np.maximum(2 + 2 * l_dot_v, 0))
         with np.errstate(divide="ignore", invalid="ignore"):
             blinn = np.where(length > 0, (n_dot_l + n_dot_v) / length, 0)
