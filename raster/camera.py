@@ -17,8 +17,13 @@ from .errors import SceneError
 
 #: The widest field of view a camera takes, in degrees.
 MAX_FOV = 179.9
-#: Triangles are never clipped nearer to the eye than this fraction of their own size
-#: (:meth:`Camera.clip_distance`): nearer, their image coordinates would overflow.
+#: The longest image side, in pixels (pixel indices stay far inside int64).
+MAX_SIDE = 1 << 24
+#: ``up`` within this angle (radians) of the view direction leaves no image plane.
+PARALLEL = 1e-9
+#: Triangles crossing the near plane are clipped no nearer to the eye than this fraction
+#: of their largest camera-space coordinate (:meth:`Camera.clip_distance`): nearer, their
+#: image coordinates, and products of them, would overflow.
 NEAR_FLOOR = 1e-9
 
 
@@ -35,6 +40,9 @@ class Camera:
         Image size in pixels.
     near : float
         Distance of the near clipping plane along the view axis (Mitsuba's default 0.01).
+
+    Raises SceneError for a value of the wrong type, an ``up`` that is zero, too short to
+    normalise or parallel to the view, and an ``eye`` equal to the ``target``.
     """
 
     def __init__(self, eye=(0.0, 0.0, 5.0), target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov=40.0,
@@ -46,15 +54,18 @@ class Camera:
         self.near = validate.number(near, "camera near", low=0, low_open=True)
         if (not isinstance(size, (list, tuple)) or len(size) != 2
                 or not all(isinstance(s, (int, np.integer)) and not isinstance(s, bool) and s > 0 for s in size)):
-            raise SceneError(f"camera size: expected [width, height] as two positive integers, got {size!r}")
+            raise SceneError(f"camera size: expected [width, height] as two positive integers, got {validate.show(size)}")
+        if max(size) > MAX_SIDE:
+            raise SceneError(f"camera size: expected at most {MAX_SIDE} pixels a side, got {validate.show(size)}")
         self.size = (int(size[0]), int(size[1]))
-        forward = self.target - self.eye
-        if np.linalg.norm(forward) == 0:
+        forward = validate.unit(self.target - self.eye)
+        if forward is None:
             raise SceneError("camera target: must differ from camera eye")
-        forward /= np.linalg.norm(forward)
-        right = np.cross(forward, self.up)
-        if np.linalg.norm(right) < 1e-9 * np.linalg.norm(self.up):
-            raise SceneError("camera up: must not be parallel to the view direction")
+        up_unit = validate.direction(self.up, "camera up")
+        right = np.cross(forward, up_unit)
+        if np.linalg.norm(right) < PARALLEL:
+            raise SceneError(f"camera up: must not be parallel to the view direction (target - eye), got "
+                             f"{validate.show(up)} along {validate.show(forward.tolist())}")
         right /= np.linalg.norm(right)
         down = np.cross(forward, right)
         #: (3, 3) rows are the camera axes (right, down, forward) in world coordinates.

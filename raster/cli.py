@@ -6,8 +6,10 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
+import warnings
 
 from .errors import SceneError
 
@@ -25,6 +27,7 @@ def parse_size(text: str) -> tuple[int, int]:
 
 def build_parser() -> argparse.ArgumentParser:
     from .hsr import METHODS
+    from .output.preview import MAX_STOPS
     from .shading import SHADING
 
     parser = argparse.ArgumentParser(prog="raster", description="Classic hidden-surface and illumination "
@@ -35,7 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
                             description="Render a TOML scene file to a linear OpenEXR image "
                             "(channels R, G, B, Z = distance from the eye, object_id).")
     render.add_argument("scene", help="scene file (TOML; the format: docs/scenes.md in the repository)")
-    render.add_argument("-o", "--output", required=True, help="output EXR path (written atomically)")
+    render.add_argument("-o", "--output", required=True,
+                        help="output path ending in .exr (checked before rendering, written atomically)")
     render.add_argument("--hsr", default="zbuffer", choices=list(METHODS) + ["auto"],
                         help="hidden-surface method (default: zbuffer); 'backface' is only exact for one "
                         "closed convex object and refuses other scenes; 'abuffer' anti-aliases and renders "
@@ -45,8 +49,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "phong: normals interpolated, model per pixel (default); 'auto': the cheapest exact")
     render.add_argument("--size", type=parse_size, metavar="WxH",
                         help="image size in pixels, overriding the scene's camera size")
-    render.add_argument("--preview", metavar="PNG", help="also write an sRGB PNG preview")
-    render.add_argument("--exposure", type=float, default=0.0, help="preview exposure in stops (default 0)")
+    render.add_argument("--preview", metavar="PNG", help="also write an sRGB PNG preview (a path ending in .png)")
+    render.add_argument("--exposure", default="0", metavar="STOPS",
+                        help=f"preview exposure in stops, a finite number in [-{MAX_STOPS}, {MAX_STOPS}] (default 0)")
+    render.add_argument("--memory-budget", metavar="SIZE",
+                        help="refuse, before allocating, scenes and renders estimated to need more memory than "
+                        "this, e.g. 16G or 512M (default 8G)")
 
     bench = sub.add_parser("bench", help="time Z-buffer visibility on the standard workloads",
                            description="Benchmark Z-buffer visibility on workloads W1-W4 (median of "
@@ -80,18 +88,53 @@ def main(argv=None) -> int:
 
 
 def _render(args) -> int:
-    from .output.exr import write_exr
+    """``raster render``: every expected failure (the scene, the outputs, the memory budget)
+    is one line on stderr and exit status 2, found before anything is written."""
+    try:
+        return _render_checked(args)
+    except MemoryError:
+        print(f"raster: error: {args.scene}: out of memory while rendering (the estimate was within the memory "
+              f"budget; give a smaller --memory-budget or --size)", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("raster: interrupted; nothing was written", file=sys.stderr)
+        return 130
+
+
+def _render_checked(args) -> int:
+    from .budget import parse
+    from .files import check_target, write_all_atomically
     from .loader import load_scene
-    from .output.preview import write_png
+    from .output.exr import exr_job
+    from .output.preview import MAX_STOPS, png_job
     from .render import render
 
-    scene = load_scene(args.scene)
-    if args.size:
-        scene = scene.with_size(args.size)
-    start = time.perf_counter()
-    img = render(scene, hsr=args.hsr, shading=args.shading)
-    elapsed = time.perf_counter() - start
-    write_exr(args.output, img)
+    try:
+        exposure = float(args.exposure)
+    except ValueError:
+        exposure = math.nan
+    if not abs(exposure) <= MAX_STOPS:
+        raise SceneError(f"--exposure: expected a finite number of stops in [-{MAX_STOPS}, {MAX_STOPS}], "
+                         f"got {args.exposure!r}")
+    budget = None if args.memory_budget is None else parse(args.memory_budget, "--memory-budget")
+    check_target(args.output, ".exr")
+    if args.preview:
+        check_target(args.preview, ".png")
+    scene = load_scene(args.scene, memory_budget=budget)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        start = time.perf_counter()
+        try:
+            if args.size:
+                scene = scene.with_size(args.size)
+            img = render(scene, hsr=args.hsr, shading=args.shading, memory_budget=budget)
+            elapsed = time.perf_counter() - start
+            jobs = [exr_job(args.output, img)] + ([png_job(args.preview, img, exposure)] if args.preview else [])
+        except SceneError as exc:
+            raise SceneError(f"{args.scene}: {exc}") from None
+    for warning in caught:
+        print(f"raster: warning: {args.scene}: {warning.message}", file=sys.stderr)
+    write_all_atomically(jobs)
     w, h = img.size
     print(f"{args.scene}: {w}x{h}, hsr={img.stats['hsr']}, shading={img.stats['shading']}, {elapsed:.3f} s "
           f"-> {args.output}")
@@ -99,6 +142,5 @@ def _render(args) -> int:
         choice = img.stats["choice"]
         print(f"auto: hsr={choice.hsr} ({choice.hsr_reason}); shading={choice.shading} ({choice.shading_reason})")
     if args.preview:
-        write_png(args.preview, img.rgb, args.exposure)
         print(f"preview -> {args.preview}")
     return 0

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import validate
+from . import budget, validate
 from .errors import SceneError
 
 
@@ -45,37 +45,27 @@ class Mesh:
     FLAT_TOLERANCE = 1e-9
 
     def __init__(self, vertices, faces, normals=None, *, polygons=None, closed=None):
-        vertices = np.array(vertices, dtype=np.float64)
+        vertices = np.array(validate.array(vertices, "mesh vertices", "an (N, 3) array of numbers"))
         if vertices.ndim != 2 or vertices.shape[1] != 3 or len(vertices) < 3:
             raise SceneError(f"mesh vertices: expected an (N, 3) array with N >= 3, got shape {vertices.shape}")
-        if not np.all(np.isfinite(vertices)):
-            raise SceneError("mesh vertices: expected finite numbers")
-        faces = np.asarray(faces)
-        if faces.ndim != 2 or faces.shape[1] != 3 or len(faces) == 0:
-            raise SceneError(f"mesh faces: expected an (M, 3) array with M >= 1, got shape {faces.shape}")
-        if not np.issubdtype(faces.dtype, np.integer):
-            raise SceneError(f"mesh faces: expected integer vertex indices, got {faces.dtype}")
-        if faces.min() < 0 or faces.max() >= len(vertices):
-            raise SceneError(f"mesh faces: vertex index out of range 0..{len(vertices) - 1}")
+        faces = _indices(faces, "mesh faces", (-1, 3), len(vertices))
+        if len(faces) == 0:
+            raise SceneError("mesh faces: expected at least one face [i, j, k]")
         self.vertices = _frozen(vertices)
-        self.faces = _frozen(faces.astype(np.int64))
+        self.faces = _frozen(faces)
         if normals is not None:
-            normals = np.asarray(normals, dtype=np.float64)
+            normals = validate.array(normals, "mesh normals", "one normal [x, y, z] per vertex")
             if normals.shape != vertices.shape:
                 raise SceneError(f"mesh normals: expected shape {vertices.shape}, got {normals.shape}")
-            length = np.linalg.norm(normals, axis=1, keepdims=True)
-            if not np.all(np.isfinite(normals)) or np.any(length == 0):
-                raise SceneError("mesh normals: expected finite, non-zero vectors")
-            normals = _frozen(normals / length)
+            length = np.max(np.abs(normals), axis=1, keepdims=True)
+            if np.any(length == 0):
+                raise SceneError("mesh normals: expected non-zero vectors")
+            normals = normals / length
+            normals = _frozen(normals / np.linalg.norm(normals, axis=1, keepdims=True))
         self.given_normals = normals
         if polygons is None:
             polygons = np.arange(len(faces))
-        polygons = np.array(polygons, dtype=np.int64)
-        if polygons.shape != (len(faces),):
-            raise SceneError(f"mesh polygons: expected shape ({len(faces)},), got {polygons.shape}")
-        if polygons.min() < 0:
-            raise SceneError("mesh polygons: expected polygon ids >= 0")
-        self.polygons = _frozen(polygons)
+        self.polygons = _frozen(_indices(polygons, "mesh polygons", (len(faces),), None))
         self.closed = _is_closed(vertices, self.faces) if closed is None else bool(closed)
 
     def __repr__(self):
@@ -150,6 +140,23 @@ class Mesh:
         return Mesh(corners, faces, normals, polygons=self.polygons, closed=self.closed)
 
 
+def _indices(value, name, shape, count) -> np.ndarray:
+    """An int64 array of the given shape (-1: any length) of indices >= 0 (and < ``count``)."""
+    try:
+        arr = np.array(value)
+    except (TypeError, ValueError):                      # ragged lists
+        arr = None
+    if arr is None or (arr.dtype.kind not in "iu" and arr.size) or arr.ndim != len(shape) \
+            or any(want not in (-1, got) for want, got in zip(shape, arr.shape)):
+        wanted = "rows [i, j, k]" if shape[-1] == 3 else f"{shape[0]} integers"
+        raise SceneError(f"{name}: expected {wanted} of integers, got {validate.show(value)}")
+    arr = arr.astype(np.int64)
+    if arr.size and (arr.min() < 0 or (count is not None and arr.max() >= count)):
+        bound = f"0..{count - 1}" if count is not None else ">= 0"
+        raise SceneError(f"{name}: index out of range {bound}, got {arr.min()}..{arr.max()}")
+    return arr
+
+
 def _frozen(array: np.ndarray) -> np.ndarray:
     array.setflags(write=False)
     return array
@@ -191,37 +198,48 @@ def _is_closed(vertices, faces) -> bool:
 # ----------------------------------------------------------------------------- primitives
 
 
+#: A polygon whose twice-area is below this (relative to its size squared) has none.
+AREA_TOLERANCE = 1e-12
+#: How far a polygon's vertex may lie off its plane, relative to the polygon's size.
+PLANAR_TOLERANCE = 1e-6
+
+
 def polygon(vertices) -> Mesh:
     """A planar polygon (convex or concave), counter-clockwise seen from its front.
 
     It is triangulated by ear clipping in its own plane; all its triangles form one
     polygon for flat shading. The surface is open, so it renders two-sided.
     """
-    pts = np.asarray(vertices, dtype=np.float64)
-    if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 3:
-        raise SceneError(f"polygon vertices: expected a list of >= 3 points [x, y, z], got shape {pts.shape}")
-    if not np.all(np.isfinite(pts)):
-        raise SceneError("polygon vertices: expected finite numbers")
+    pts = validate.points(vertices, "polygon vertices")
+    # In the polygon's own scale (centred, largest extent 1) its size cannot overflow or
+    # underflow: the tolerances below are relative to it, plus the rounding of coordinates
+    # far from the origin.
+    centre = pts.mean(axis=0)
+    size = np.ptp(pts, axis=0).max()
+    if size == 0:
+        raise SceneError("polygon vertices: the polygon has no area (all points are the same)")
+    q = (pts - centre) / size
+    rounding = 16 * np.finfo(np.float64).eps * np.abs(pts).max() / size
     # Newell's method: robust normal of a (possibly concave) planar polygon.
-    nxt = np.roll(pts, -1, axis=0)
+    nxt = np.roll(q, -1, axis=0)
     normal = np.array([
-        np.sum((pts[:, 1] - nxt[:, 1]) * (pts[:, 2] + nxt[:, 2])),
-        np.sum((pts[:, 2] - nxt[:, 2]) * (pts[:, 0] + nxt[:, 0])),
-        np.sum((pts[:, 0] - nxt[:, 0]) * (pts[:, 1] + nxt[:, 1])),
+        np.sum((q[:, 1] - nxt[:, 1]) * (q[:, 2] + nxt[:, 2])),
+        np.sum((q[:, 2] - nxt[:, 2]) * (q[:, 0] + nxt[:, 0])),
+        np.sum((q[:, 0] - nxt[:, 0]) * (q[:, 1] + nxt[:, 1])),
     ])
     length = np.linalg.norm(normal)
-    size = np.ptp(pts, axis=0).max()
-    if length <= 1e-12 * max(size, 1e-300) ** 2:
+    if length <= AREA_TOLERANCE + rounding:
         raise SceneError("polygon vertices: the polygon has no area (collinear or repeated points)")
     normal /= length
-    distance = (pts - pts.mean(axis=0)) @ normal
-    if np.abs(distance).max() > 1e-6 * size:
-        raise SceneError(f"polygon vertices: not planar (a vertex is {np.abs(distance).max():.3g} off the plane)")
+    distance = np.abs(q @ normal).max()
+    if distance > PLANAR_TOLERANCE + rounding:
+        raise SceneError(f"polygon vertices: not planar (a vertex is {distance:.3g} of the polygon's size off its "
+                         f"plane; at most {PLANAR_TOLERANCE:g} allowed)")
     # 2-D frame in the plane with (u, v, normal) right-handed, so CCW stays CCW.
     u = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
     u /= np.linalg.norm(u)
     v = np.cross(normal, u)
-    flat = np.stack([pts @ u, pts @ v], axis=1)
+    flat = np.stack([q @ u, q @ v], axis=1)
     import mapbox_earcut
 
     tri = mapbox_earcut.triangulate_float64(flat, np.array([len(pts)], dtype=np.uint32))
@@ -251,17 +269,19 @@ def box(center=(0.0, 0.0, 0.0), size=(1.0, 1.0, 1.0)) -> Mesh:
     return Mesh(vertices, faces[order], polygons=polygons[order], closed=True)
 
 
-def sphere(center=(0.0, 0.0, 0.0), radius=1.0, *, segments=48, rings=24, smooth=True) -> Mesh:
+def sphere(center=(0.0, 0.0, 0.0), radius=1.0, *, segments=48, rings=24, smooth=True, memory_budget=None) -> Mesh:
     """A UV sphere of ``segments`` around and ``rings`` from pole to pole.
 
     Smooth: shared vertices, normals the normalised sums of face normals. Not smooth:
-    every face its own vertices and its face normal (a faceted solid).
+    every face its own vertices and its face normal (a faceted solid). A tessellation
+    estimated beyond ``memory_budget`` (:mod:`raster.budget`) is refused.
     """
     c = validate.vector(center, "sphere center")
     r = validate.number(radius, "sphere radius", low=0, low_open=True)
     segments = validate.number(segments, "sphere segments", low=3, integer=True)
     rings = validate.number(rings, "sphere rings", low=2, integer=True)
     smooth = validate.boolean(smooth, "sphere smooth")
+    budget.tessellation(2 * segments * (rings - 1), memory_budget, f"sphere segments = {segments}, rings = {rings}")
     theta = np.pi * np.arange(1, rings) / rings                     # polar angle of inner rings
     phi = 2 * np.pi * np.arange(segments) / segments
     st, ct = np.sin(theta)[:, None], np.cos(theta)[:, None]
@@ -280,11 +300,12 @@ def sphere(center=(0.0, 0.0, 0.0), radius=1.0, *, segments=48, rings=24, smooth=
 
 
 def cylinder(center=(0.0, 0.0, 0.0), radius=1.0, height=1.0, axis=(0.0, 1.0, 0.0), *,
-             segments=48, smooth=True) -> Mesh:
+             segments=48, smooth=True, memory_budget=None) -> Mesh:
     """A closed cylinder around ``axis`` through ``center`` (its midpoint), with flat caps.
 
     The side has radial normals (smooth) or face normals (not smooth); the caps are
-    flat polygons with their own vertices, so the rim stays a sharp edge.
+    flat polygons with their own vertices, so the rim stays a sharp edge. A
+    tessellation estimated beyond ``memory_budget`` (:mod:`raster.budget`) is refused.
     """
     c = validate.vector(center, "cylinder center")
     r = validate.number(radius, "cylinder radius", low=0, low_open=True)
@@ -292,6 +313,7 @@ def cylinder(center=(0.0, 0.0, 0.0), radius=1.0, height=1.0, axis=(0.0, 1.0, 0.0
     w = validate.direction(axis, "cylinder axis")
     segments = validate.number(segments, "cylinder segments", low=3, integer=True)
     smooth = validate.boolean(smooth, "cylinder smooth")
+    budget.tessellation(4 * segments, memory_budget, f"cylinder segments = {segments}")
     u = np.cross(w, [1.0, 0.0, 0.0] if abs(w[0]) < 0.9 else [0.0, 1.0, 0.0])
     u /= np.linalg.norm(u)
     v = np.cross(w, u)

@@ -12,13 +12,12 @@ import warnings
 
 import numpy as np
 
-from . import composite
+from . import budget, composite
 from . import hsr as hsr_methods
 from . import shading as shading_modes
 from . import shadows as shadow_methods
 from .choose import choose
 from .errors import SceneError
-from .geometry import prepare
 from .image import Image
 from .scene import Scene, is_transparent
 from .shading import Frame, light_rgb
@@ -33,7 +32,7 @@ class TransparencyWarning(UserWarning):
 
 
 def render(scene: Scene, hsr: str = "zbuffer", shading: str = "phong", shadows: str = "none", *,
-           per_light: bool = False, **options) -> Image:
+           per_light: bool = False, memory_budget=None, **options) -> Image:
     """Render ``scene``.
 
     Parameters
@@ -44,6 +43,8 @@ def render(scene: Scene, hsr: str = "zbuffer", shading: str = "phong", shadows: 
     shading : ``"flat"``, ``"gouraud"``, ``"phong"``, or ``"auto"`` (as for ``hsr``).
     shadows : a name in ``raster.shadows.SHADOWS``: ``"none"``.
     per_light : also return each light's contribution (``Image.per_light``).
+    memory_budget : refuse, before allocating, a render estimated to need more memory
+        (bytes, or a text such as ``"16G"``; default ``raster.budget.DEFAULT``, 8 GiB).
     options : keyword options of the chosen method or shadow method, e.g.
         ``split_intersections`` (scanline: False keeps the textbook method that compares
         depths once per span and fails on interpenetrating polygons) and
@@ -68,7 +69,7 @@ def render(scene: Scene, hsr: str = "zbuffer", shading: str = "phong", shadows: 
         warnings.warn(f"hsr={hsr!r} resolves opaque surfaces only: transparent materials (k_t > 0) of {listed} "
                       f"are rendered opaque; use hsr=\"abuffer\" for transparency", TransparencyWarning, stacklevel=2)
 
-    geometry = prepare(scene)
+    geometry = budget.prepared(scene, method, method_options, per_light, memory_budget)
     fragments = method.visible(scene, geometry, **method_options)
     frame = Frame(scene, geometry, fragments, shadow_method(scene, geometry, fragments, **shadow_options))
     out = _Output(scene, per_light)
@@ -122,7 +123,7 @@ def _composite(frame, fragments, shade, out):
     blended = composite.blend(fragments, weight, left, values, background)
     out.rgb[:] = blended[:, :3].T
     if out.per_light is not None:
-        out.per_light[:] = np.moveaxis(blended[:, 3:].reshape(-1, n_lights, 3), 0, -1)
+        out.per_light[:] = np.moveaxis(blended[:, 3:].reshape(len(blended), n_lights, 3), 0, -1)
     centre = fragments.centres
     for rows, pts in blocks(geometry, centre):
         out.write(centre.pixel[rows], pts, shade(pts), frame, colour=False)

@@ -12,6 +12,8 @@ Channels, all float32 (so that every reader sees the numbers as they are):
 * ``<light>.R``, ``<light>.G``, ``<light>.B``: each light's contribution, when the image
   has it (``render(per_light=True)``).
 
+Every value is finite but ``Z`` where nothing is seen (:mod:`raster.output.finite`).
+
 Header attributes: the standard ``worldToCamera`` and ``worldToNDC`` matrices (OpenEXR's
 conventions: camera x right, y up, z forward; NDC (0, 0) top-left, (1, 1) bottom-right;
 row vectors, ``p' = p M``), ``software`` (program and version), ``comments`` (a summary),
@@ -29,7 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
-from ..files import write_atomically
+from ..files import check_target, write_atomically
+from .finite import require_finite
 
 DEPTH_MEANING = "distance from the eye along the pixel ray (not planar depth); inf where nothing is seen"
 
@@ -56,14 +59,8 @@ def channels_of(image) -> dict[str, np.ndarray]:
         if image.per_light is not None:
             for k, c in enumerate("RGB"):
                 layers[f"{name}.{c}"] = image.per_light[..., i, k]
-    out = {}
-    for name, values in layers.items():
-        values = np.ascontiguousarray(values, dtype=np.float32)
-        bad = np.isnan(values) if name == "Z" else ~np.isfinite(values)
-        if bad.any():
-            raise SceneError(f"write_exr: channel {name!r} has {np.count_nonzero(bad)} NaN or infinite values"
-                             + _culprits(image, bad))
-        out[name] = values
+    out = {name: np.ascontiguousarray(values, dtype=np.float32) for name, values in layers.items()}
+    require_finite(image, out, "write_exr")
     return out
 
 
@@ -99,9 +96,17 @@ def header_of(image) -> dict:
 
 
 def write_exr(path, image) -> Path:
-    """Write ``image`` (a :class:`raster.Image`) to ``path`` atomically; returns the path."""
+    """Write ``image`` (a :class:`raster.Image`) to ``path`` (ending in .exr) atomically;
+    returns the path. SceneError when the path cannot be written or a channel is not finite."""
+    return write_atomically(*exr_job(path, image))
+
+
+def exr_job(path, image) -> tuple:
+    """``(path, write, suffix)`` for :func:`raster.files.write_all_atomically`: the path
+    checked, the channels made and checked, nothing written yet."""
     import OpenEXR
 
+    path = check_target(path, ".exr")
     channels = channels_of(image)
     header = header_of(image)
 
@@ -109,7 +114,7 @@ def write_exr(path, image) -> Path:
         with OpenEXR.File(header, channels) as f:
             f.write(tmp)
 
-    return write_atomically(path, write, ".exr")
+    return path, write, ".exr"
 
 
 def read_exr(path) -> dict:
@@ -140,13 +145,3 @@ def _light_names(image):
     if scene is not None:
         return list(scene.light_names)
     return [f"light{i}" for i in range(image.shadow.shape[-1])]
-
-
-def _culprits(image, bad) -> str:
-    """'; at objects ...' naming the objects seen where values are bad, if known."""
-    scene = getattr(image, "scene", None)
-    if scene is None:
-        return ""
-    ids = np.unique(np.asarray(image.object_id)[bad])
-    names = [repr(scene.objects[i].name) for i in ids if i >= 0]
-    return f" (on objects {', '.join(names)})" if names else " (on the background)"
