@@ -133,11 +133,14 @@ class Geometry:
 
         Screen-space barycentrics ``l_k`` are linear in (x, y), ``l_k / z_k`` too, and so are
         their sums with the clipped vertices' barycentrics ``bary``: everything a fragment
-        needs is three linear functions, anchored for precision at the first vertex moved
-        into the image (a vertex clipped at the near plane can lie far outside it).
+        needs is three linear functions, anchored for precision at the farthest vertex (the
+        smallest values) moved into the image (a vertex clipped at the near plane can lie
+        far outside it, where the functions are huge).
         """
         x, y, inv_z = self.xy[..., 0], self.xy[..., 1], 1.0 / self.depth
-        ax, ay = np.clip(x[:, 0], 0, self.view.width), np.clip(y[:, 0], 0, self.view.height)
+        far = np.argmax(self.depth, axis=1)[:, None]
+        ax = np.clip(np.take_along_axis(x, far, axis=1)[:, 0], 0, self.view.width)
+        ay = np.clip(np.take_along_axis(y, far, axis=1)[:, 0], 0, self.view.height)
         # Edge function of the side (i, j) opposite vertex k: l_k = (y_i - y_j) x + (x_j - x_i) y + ...
         i, j = [1, 2, 0], [2, 0, 1]
         per_x, per_y = y[:, i] - y[:, j], x[:, j] - x[:, i]             # (T, 3): d l_k / dx, d l_k / dy

@@ -265,12 +265,13 @@ def _light(source, label, table):
 
 
 def _object(source, label, table, materials, base, memory_budget):
-    shape = table.get("shape") if isinstance(table, dict) else None
-    kinds = {**OBJECT_KINDS, **SHAPES.get(shape, {})}
-    if isinstance(shape, str) and shape not in SHAPES:
+    _check({k: v for k, v in _table(table, source, label).items() if k in OBJECT_KINDS}, OBJECT_KINDS, source, label,
+           required=("name", "shape"))
+    shape = table["shape"]
+    if shape not in SHAPES:
         raise SceneError(where(source, label, "key 'shape'", f"expected one of {', '.join(map(repr, SHAPES))}, "
                                f"got {validate.show(shape)}"))
-    _check(table, kinds, source, label, required=("name", "shape"))
+    _check(table, {**OBJECT_KINDS, **SHAPES[shape]}, source, label)
     material_name = table.get("material")
     if material_name is not None and material_name not in materials:
         raise SceneError(where(source, label, "key 'material'", f"no [[material]] named {material_name!r}"))

@@ -258,6 +258,7 @@ def box(center=(0.0, 0.0, 0.0), size=(1.0, 1.0, 1.0)) -> Mesh:
     """An axis-aligned box: six flat faces, each one polygon of two triangles."""
     c = validate.vector(center, "box center")
     s = validate.vector(size, "box size", positive=True)
+    validate.reach(c, s.max(), "box size")
     corners = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
     # Each face: four corner indices counter-clockwise seen from outside.
     quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
@@ -278,6 +279,7 @@ def sphere(center=(0.0, 0.0, 0.0), radius=1.0, *, segments=48, rings=24, smooth=
     """
     c = validate.vector(center, "sphere center")
     r = validate.number(radius, "sphere radius", low=0, low_open=True)
+    validate.reach(c, r, "sphere radius")
     segments = validate.number(segments, "sphere segments", low=3, integer=True)
     rings = validate.number(rings, "sphere rings", low=2, integer=True)
     smooth = validate.boolean(smooth, "sphere smooth")
@@ -310,6 +312,7 @@ def cylinder(center=(0.0, 0.0, 0.0), radius=1.0, height=1.0, axis=(0.0, 1.0, 0.0
     c = validate.vector(center, "cylinder center")
     r = validate.number(radius, "cylinder radius", low=0, low_open=True)
     h = validate.number(height, "cylinder height", low=0, low_open=True)
+    validate.reach(c, r + h, "cylinder radius")
     w = validate.direction(axis, "cylinder axis")
     segments = validate.number(segments, "cylinder segments", low=3, integer=True)
     smooth = validate.boolean(smooth, "cylinder smooth")

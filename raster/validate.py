@@ -106,6 +106,13 @@ def points(value, name, minimum=3) -> np.ndarray:
     return arr
 
 
+def reach(centre, extent, name):
+    """Refuse a shape around ``centre`` (3,) reaching ``extent`` from it beyond ``LIMIT``."""
+    if np.abs(centre).max() + extent > LIMIT:
+        raise _error(name, f"expected a shape within {LIMIT:g} of the origin, got one reaching "
+                           f"{np.abs(centre).max() + extent:.3g}")
+
+
 def unit(vector_) -> np.ndarray | None:
     """``vector_`` (3,) scaled to unit length without overflow or underflow; None for zero."""
     largest = np.abs(vector_).max()

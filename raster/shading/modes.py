@@ -102,7 +102,7 @@ class Gouraud(_Mode):
         normals = (flip * geometry.normals[used]).reshape(-1, 3)
         objects = np.repeat(geometry.object[used], 3)
         a, b = corner_terms(frame, geometry.world[used].reshape(-1, 3), normals, objects)
-        self.a, self.b = a.reshape(len(a), -1, 3), b.reshape(len(b), -1, 3)     # (L, used, 3 corners)
+        self.a, self.b = a.reshape(len(a), len(used), 3), b.reshape(len(b), len(used), 3)   # (L, used, 3 corners)
 
     def shade(self, pts) -> Shaded:
         normal = pts.normal
