@@ -133,7 +133,8 @@ def _render_checked(args) -> int:
         except SceneError as exc:
             raise SceneError(f"{args.scene}: {exc}") from None
     for warning in caught:
-        print(f"raster: warning: {args.scene}: {warning.message}", file=sys.stderr)
+        if issubclass(warning.category, UserWarning):          # the renderer's own, not NumPy's
+            print(f"raster: warning: {args.scene}: {warning.message}", file=sys.stderr)
     write_all_atomically(jobs)
     w, h = img.size
     print(f"{args.scene}: {w}x{h}, hsr={img.stats['hsr']}, shading={img.stats['shading']}, {elapsed:.3f} s "

@@ -74,8 +74,8 @@ def write_all_atomically(jobs) -> list[Path]:
                 _run(write, temporaries[-1], target)
             for temporary in temporaries:
                 _named(temporary)
-            for temporary in temporaries:
-                temporary.commit()
+            for done, temporary in enumerate(temporaries):
+                _commit(temporary, targets[:done])
         finally:
             for temporary in temporaries:
                 temporary.discard()
@@ -95,6 +95,14 @@ def _named(temporary):
         temporary.name_it()
     except OSError as exc:
         raise SceneError(f"{temporary.target}: cannot write: {_reason(exc)}; nothing was changed") from None
+
+
+def _commit(temporary, written):
+    try:
+        temporary.commit()
+    except OSError as exc:
+        kept = f"{', '.join(map(str, written))} written, the rest unchanged" if written else "nothing was changed"
+        raise SceneError(f"{temporary.target}: cannot write: {_reason(exc)}; {kept}") from None
 
 
 def _reason(exc) -> str:
