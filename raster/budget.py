@@ -35,8 +35,9 @@ FRAGMENT, PER_LIGHT_FRAGMENT = 190, 48
 COMPOSITE_FRAGMENT = 700
 #: Shading's temporaries for one block of fragments, and per light.
 BLOCK, LIGHT_BLOCK = 8 << 20, 1 << 20
-#: Bytes per face to tessellate a sphere or a cylinder (faceted: every face its own vertices).
-MESH_FACE = 520
+#: Bytes per face to tessellate a sphere or a cylinder, smooth or faceted (every face its
+#: own vertices and normals).
+SMOOTH_FACE, FACETED_FACE = 300, 800
 
 _UNITS = {"": 1, "k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}
 
@@ -79,9 +80,9 @@ def check(parts: dict, budget, what: str) -> int:
     return need
 
 
-def tessellation(faces: int, budget, what: str) -> None:
+def tessellation(faces: int, smooth: bool, budget, what: str) -> None:
     """Refuse a tessellation of ``faces`` triangles beyond the budget."""
-    check({f"{faces:,} faces": faces * MESH_FACE}, budget, what)
+    check({f"{faces:,} faces": faces * (SMOOTH_FACE if smooth else FACETED_FACE)}, budget, what)
 
 
 def prepared(scene, method, options: dict, per_light: bool, budget):

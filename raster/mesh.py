@@ -283,7 +283,7 @@ def sphere(center=(0.0, 0.0, 0.0), radius=1.0, *, segments=48, rings=24, smooth=
     segments = validate.number(segments, "sphere segments", low=3, integer=True)
     rings = validate.number(rings, "sphere rings", low=2, integer=True)
     smooth = validate.boolean(smooth, "sphere smooth")
-    budget.tessellation(2 * segments * (rings - 1), memory_budget, f"sphere segments = {segments}, rings = {rings}")
+    budget.tessellation(2 * segments * (rings - 1), smooth, memory_budget, f"sphere segments = {segments}, rings = {rings}")
     theta = np.pi * np.arange(1, rings) / rings                     # polar angle of inner rings
     phi = 2 * np.pi * np.arange(segments) / segments
     st, ct = np.sin(theta)[:, None], np.cos(theta)[:, None]
@@ -316,7 +316,7 @@ def cylinder(center=(0.0, 0.0, 0.0), radius=1.0, height=1.0, axis=(0.0, 1.0, 0.0
     w = validate.direction(axis, "cylinder axis")
     segments = validate.number(segments, "cylinder segments", low=3, integer=True)
     smooth = validate.boolean(smooth, "cylinder smooth")
-    budget.tessellation(4 * segments, memory_budget, f"cylinder segments = {segments}")
+    budget.tessellation(4 * segments, smooth, memory_budget, f"cylinder segments = {segments}")
     u = np.cross(w, [1.0, 0.0, 0.0] if abs(w[0]) < 0.9 else [0.0, 1.0, 0.0])
     u /= np.linalg.norm(u)
     v = np.cross(w, u)

@@ -137,7 +137,7 @@ MALFORMED = [
     (edit("radius = 0.5", "radius = 0.5\nsegments = 2"), "[[object]] 'ball': key 'segments': sphere segments: "
                                                          "expected a number >= 3"),
     (edit("radius = 0.5", "radius = 0.5\nsegments = 100000\nrings = 100000"),
-     "[[object]] 'ball': key 'rings': sphere segments = 100000, rings = 100000 needs about 9.5 TiB of memory"),
+     "[[object]] 'ball': key 'rings': sphere segments = 100000, rings = 100000 needs about 5.5 TiB of memory"),
     (edit("radius = 0.5", "radius = 0.5\nsmooth = 3"), "[[object]] 'ball': key 'smooth': expected true or false"),
     (edit('shape = "sphere"', 'shape = "teapot"'), "[[object]] 'ball': key 'shape': expected one of 'polygon'"),
     (edit('shape = "sphere"', 'shape = ["sphere"]'), "[[object]] 'ball': key 'shape': expected a non-empty string"),
