@@ -153,8 +153,10 @@ def test_a_write_that_fails_half_way_keeps_the_old_file_and_leaves_no_temporary(
 
 
 WRITER = """
-import os, sys, time
+import os, signal, sys, time
 from pathlib import Path
+signal.signal(signal.SIGINT, signal.default_int_handler)      # a shell may start tests with these ignored
+signal.signal(signal.SIGHUP, signal.SIG_DFL)
 if sys.argv[2] == "named":
     del os.O_TMPFILE
 from raster import files
