@@ -388,3 +388,19 @@ def test_every_degenerate_but_valid_scene_writes_finite_values_in_every_channel(
         ok = np.isfinite(values[seen]) if channel == "Z" else np.isfinite(values)
         assert ok.all(), f"{channel}: {np.count_nonzero(~ok)} values not finite"
     assert np.isinf(back["depth"][~seen]).all()
+
+
+@pytest.mark.parametrize("scale, offset", [(1e-30, 0.0), (1.0, 0.0), (1e30, 0.0), (1e-30, 1e-28), (1.0, 1e9),
+                                           (1e20, 1e30)])
+def test_planarity_and_area_are_judged_relative_to_the_polygons_size(scale, offset):
+    square = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0.0]]) * scale + offset
+    flat = raster.mesh.polygon(square)
+    assert len(flat.faces) == 2 and np.allclose(flat.vertex_normals, [0, 0, 1])
+    bent = square.copy()
+    bent[2, 2] += 1e-3 * scale                                       # 1e-3 of the size off the plane
+    with pytest.raises(raster.SceneError, match="polygon vertices: not planar"):
+        raster.mesh.polygon(bent)
+    line = square.copy()
+    line[:, 1] = square[0, 1]                                        # all on one line
+    with pytest.raises(raster.SceneError, match="polygon vertices: the polygon has no area"):
+        raster.mesh.polygon(line)
