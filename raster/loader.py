@@ -154,7 +154,7 @@ def scene_from_dict(data: dict, source: str = "<scene>", base=Path("."), memory_
         label = _label("material", i, table)
         _check(table, MATERIAL_KINDS, source, label, required=("name",))
         if table["name"] in materials:
-            raise SceneError(where(source, label, "key 'name'", f"duplicate material name {table['name']!r}"))
+            raise SceneError(where(source, label, "key 'name'", f"duplicate material name {validate.show(table['name'])}"))
         materials[table["name"]] = _build(source, label, table, Material)
 
     objects, names = [], set()
@@ -162,7 +162,7 @@ def scene_from_dict(data: dict, source: str = "<scene>", base=Path("."), memory_
         label = _label("object", i, table)
         objects.append(_object(source, label, table, materials, base, memory_budget))
         if objects[-1].name in names:
-            raise SceneError(where(source, label, "key 'name'", f"duplicate object name {objects[-1].name!r}"))
+            raise SceneError(where(source, label, "key 'name'", f"duplicate object name {validate.show(objects[-1].name)}"))
         names.add(objects[-1].name)
     if not objects:
         raise SceneError(where(source, "[[object]]", "expected at least one object"))
@@ -173,7 +173,7 @@ def scene_from_dict(data: dict, source: str = "<scene>", base=Path("."), memory_
         lights.append(_light(source, label, table))
         name = lights[-1].name or f"light{i}"
         if name in light_names:
-            raise SceneError(where(source, label, "key 'name'", f"duplicate light name {name!r}"))
+            raise SceneError(where(source, label, "key 'name'", f"duplicate light name {validate.show(name)}"))
         light_names.add(name)
 
     try:

@@ -356,6 +356,8 @@ def load(path) -> Mesh:
     path = Path(path)
     if path.suffix.lower() not in MESH_FORMATS:
         raise SceneError(f"{path}: expected a mesh file ({', '.join(MESH_FORMATS)})")
+    if path.is_dir():
+        raise SceneError(f"{path}: is a directory, not a mesh file")
     if not path.is_file():
         raise SceneError(f"{path}: mesh file not found")
     import trimesh
@@ -365,7 +367,7 @@ def load(path) -> Mesh:
         if isinstance(data, trimesh.Scene):
             data = data.to_geometry()
     except Exception as exc:  # trimesh's readers raise many kinds; report them as one
-        raise SceneError(f"{path}: cannot read mesh: {exc}") from None
+        raise SceneError(f"{path}: cannot read mesh: {' '.join(str(exc).split())[:200]}") from None
     if not isinstance(data, trimesh.Trimesh) or len(data.faces) == 0:
         raise SceneError(f"{path}: mesh has no triangles")
     try:

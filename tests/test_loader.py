@@ -3,6 +3,8 @@ file, the table and the key (or the line and column of bad text) from the loader
 `raster render`, which exits non-zero and writes nothing; every degenerate but valid file
 renders finite values in every channel of its EXR."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -166,10 +168,11 @@ MALFORMED = [
           "vertices = [[-2, 0, 2], [2e37, 0, 2], [2, 0, -2]]"),
      "[[object]] 'floor': key 'vertices': expected finite numbers of magnitude at most"),
     (shape('shape = "mesh"\nfile = 3\n'), "[[object]] 'ball': key 'file': expected a non-empty string, got 3"),
-    (shape('shape = "mesh"\nfile = "missing.ply"\n'), "[[object]] 'ball': key 'file': "),
-    (shape('shape = "mesh"\nfile = "meshes.ply"\n'), "[[object]] 'ball': key 'file': "),
-    (shape('shape = "mesh"\nfile = "notes.txt"\n'), "[[object]] 'ball': key 'file': "),
-    (shape('shape = "mesh"\nfile = "garbage.ply"\n'), "[[object]] 'ball': key 'file': "),
+    (shape('shape = "mesh"\nfile = "missing.ply"\n'), "missing.ply: mesh file not found"),
+    (shape('shape = "mesh"\nfile = "../outside/x.obj"\n'), "x.obj: mesh file not found"),
+    (shape('shape = "mesh"\nfile = "meshes.ply"\n'), "meshes.ply: is a directory, not a mesh file"),
+    (shape('shape = "mesh"\nfile = "notes.txt"\n'), "notes.txt: expected a mesh file (.ply, .obj, .stl"),
+    (shape('shape = "mesh"\nfile = "garbage.ply"\n'), "garbage.ply: cannot read mesh: "),
     (shape('shape = "mesh"\n'), "[[object]] 'ball': missing key 'file'"),
     (shape('shape = "box"\nsize = [1, 0, 1]\n'), "[[object]] 'ball': key 'size': box size: expected positive numbers"),
     (shape('shape = "box"\nsize = 2\n'), "[[object]] 'ball': key 'size': expected 3 numbers [x, y, z], got 2"),
@@ -218,6 +221,11 @@ MALFORMED = [
 ]
 assert len(MALFORMED) >= 60
 
+#: How a message names the place: a table and a key (or the table's own problem), or the
+#: line and column of text that is not UTF-8 or TOML.
+PLACE = re.compile(r": (\[camera\]|top level|\[\[(material|object|light)\]\]( '[^']+'| #\d+)?): "
+                   r"(key '\w+': |unknown key '|missing |expected |duplicate )|: line \d+, column \d+: |nested too deeply")
+
 
 def write(tmp_path, text, name="scene.toml"):
     """The scene file, beside the files its mesh objects name: a folder named like a mesh, a
@@ -241,7 +249,7 @@ def test_every_malformed_scene_exits_nonzero_with_one_line_naming_file_table_and
     assert code != 0
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert err.startswith(f"raster: error: {scene}: ")
-    assert fragment in err
+    assert fragment in err and PLACE.search(err)
     assert sorted(p.name for p in tmp_path.iterdir()) == before            # no output, no temporary
 
 
