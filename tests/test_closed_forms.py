@@ -177,3 +177,23 @@ def test_the_fill_rule_on_pixel_centres_near_edges_matches_a_point_in_triangle_t
         assert np.array_equal(got[~tie], expected[~tie]), f"{tri.tolist()}"
     print(f"{method}: {near} pixel centres within 1e-6 px of an edge (not ties)")
     assert near > 20
+
+
+@pytest.mark.parametrize("near", [1e-2, 1e-6, 1e-12, 1e-300])
+@pytest.mark.parametrize("extent", [10.0, 1e6])
+def test_depth_on_a_floor_crossing_the_near_plane_matches_the_ray_plane_intersection(near, extent):
+    from conftest import pixel_rays
+
+    floor = raster.mesh.polygon([[-extent, 0, extent], [extent, 0, extent], [extent, 0, -extent],
+                                 [-extent, 0, -extent]])
+    camera = raster.Camera((0, 1, 0), (0, 0, -3), (0, 1, 0), 60, (32, 24), near=near)
+    img = raster.render(raster.Scene(camera, [raster.Object("floor", floor)], [raster.DirectionalLight((0, -1, 0))]))
+    rays = pixel_rays(camera.eye, camera.target, camera.up, camera.fov, camera.size)
+    t = -1.0 / rays[..., 1]                                            # the eye is 1 above the floor
+    hit = camera.eye + t[..., None] * rays
+    seen = img.object_id == 0
+    on_floor = (t > 0) & (np.abs(hit[..., 0]) < extent) & (np.abs(hit[..., 2]) < extent)
+    assert np.array_equal(seen, on_floor) and img.geometry.clipped > 0
+    error = relative(img.depth[seen], t[seen]).max()
+    print(f"near {near:g}, floor {extent:g}: depth max relative error {error:.2g}")
+    assert error <= 2e-6
