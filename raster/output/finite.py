@@ -11,6 +11,9 @@ import numpy as np
 
 from ..errors import SceneError
 
+#: At most this many of the bad pixels are looked at to find the lights that made them.
+SAMPLES = 1 << 16
+
 
 def require_finite(image, channels: dict, what: str) -> None:
     """Raise SceneError naming the first channel of ``channels`` {name: (H, W) array} with
@@ -47,13 +50,17 @@ def _lights(image, bad) -> list[str]:
     if image.per_light is not None:
         part = np.asarray(image.per_light)[bad]                                 # (n, L, 3)
         return [name for i, name in enumerate(scene.light_names) if not np.isfinite(part[:, i]).all()]
-    seen = bad & (np.asarray(image.object_id) >= 0) & np.isfinite(image.depth)
-    if not seen.any():
+    seen = np.flatnonzero(bad & (np.asarray(image.object_id) >= 0) & np.isfinite(image.depth))
+    if not len(seen):
         return []
-    rays, eye = scene.camera.rays()
-    points = (eye + image.depth[seen][:, None] * rays[seen]).astype(np.float32)
+    seen = seen[::max(1, len(seen) // SAMPLES)]
+    camera = scene.camera
+    y, x = np.divmod(seen, camera.width)
+    rays = camera.pixel_directions(x + 0.5, y + 0.5) @ camera.rotation
+    rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+    points = (camera.eye + np.asarray(image.depth).ravel()[seen][:, None] * rays).astype(np.float32)
     materials = scene.materials
-    objects = np.asarray(image.object_id)[seen]
+    objects = np.asarray(image.object_id).ravel()[seen]
     coefficient = np.maximum(materials["kd"], materials["ks"]).max(axis=1)[objects].astype(np.float32)
     names = []
     with np.errstate(all="ignore"):
