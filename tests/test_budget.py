@@ -122,6 +122,6 @@ def test_the_a_buffer_fragment_estimate_is_capped_by_its_own_bound():
     count = budget.fragments(scene, geometry)[0]
     real = len(raster.hsr.abuffer.fragment_table(scene, geometry)[0])
     print(f"estimated {count} fragments, made {real}")
-    assert real <= count <= 1.5 * real
+    assert real <= count <= 1.2 * real
     assert f"{count:,} fragments" in free and "1,001 fragments" in capped
     assert "fragments" not in " ".join(budget.estimate(scene, geometry, hsr.METHODS["zbuffer"], {}, False))

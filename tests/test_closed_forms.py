@@ -30,7 +30,7 @@ def test_the_quadratic_attenuation_is_clamped_to_one_near_the_light():
     error = relative(img.rgb, expected).max()
     print(f"clamp binds on {np.mean(q < 1):.0%} of the pixels; max relative error {error:.2g}")
     assert np.mean(q < 1) > 0.2 and (1 / q).max() > 5                     # the clamp matters here
-    assert error <= 1e-5
+    assert error <= 5e-6
 
 
 def back_scene(light, polygon):
@@ -59,7 +59,7 @@ def test_flat_shading_of_a_polygon_seen_from_behind_is_its_centroid_lit_with_the
     seen = img.object_id == 0
     assert seen.all() and expected.min() > 0
     print(f"flat from behind: max relative error {relative(img.rgb[seen], expected).max():.2g}")
-    assert relative(img.rgb[seen], expected).max() <= 1e-6
+    assert relative(img.rgb[seen], expected).max() <= 3e-7
 
 
 TRIANGLE = np.array([[-1.5, -1.0, 0.0], [1.2, -1.3, 0.0], [0.2, 1.4, 0.0]])
@@ -88,7 +88,7 @@ def test_gouraud_and_phong_of_a_triangle_seen_from_behind_use_the_flipped_normal
     assert inside.sum() > 100 and (img.object_id[inside] == 0).all()
     error = relative(img.rgb[inside], expected[inside]).max()
     print(f"{shading} from behind: max relative error {error:.2g}")
-    assert error <= 1e-5
+    assert error <= 3e-6
     assert np.allclose(img.normal[inside], BACK_NORMAL, atol=1e-6)
 
 
