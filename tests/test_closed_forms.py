@@ -197,3 +197,20 @@ def test_depth_on_a_floor_crossing_the_near_plane_matches_the_ray_plane_intersec
     error = relative(img.depth[seen], t[seen]).max()
     print(f"near {near:g}, floor {extent:g}: depth max relative error {error:.2g}")
     assert error <= 2e-6
+
+
+@pytest.mark.parametrize("scale", [1e-30, 1e-12, 1.0, 1e12, 1e30])
+@pytest.mark.parametrize("shading", ["phong", "flat"])
+def test_a_point_lit_plane_at_any_scale_matches_the_closed_form(scale, shading):
+    light = raster.PointLight((0.3 * scale, 0.2 * scale, 1.0 * scale), (5.0, 4.0, 3.0), attenuation="none")
+    quad = raster.mesh.polygon(np.array([[-4, -4, 0], [4, -4, 0], [4, 4, 0], [-4, 4, 0]]) * scale)
+    camera = raster.Camera((0, 0, 3 * scale), (0, 0, 0), (0, 1, 0), 50, (48, 36), near=0.01 * scale)
+    scene = raster.Scene(camera, [raster.Object("plane", quad, raster.Material("m", kd=KD))], [light])
+    img = raster.render(scene, shading=shading)
+    points = plane_points(scene) if shading == "phong" else np.zeros(3)   # flat: the polygon's centroid
+    to_light = light.position - points
+    expected = KD * light.intensity * (to_light[..., 2] / np.linalg.norm(to_light, axis=-1))[..., None]
+    error = relative(img.rgb, np.broadcast_to(expected, img.rgb.shape)).max()
+    print(f"{shading} at scale {scale:g}: max relative error {error:.2g}")
+    assert error <= 3e-6
+    assert relative(img.depth / scale, np.linalg.norm(plane_points(scene) - camera.eye, axis=-1) / scale).max() <= 1e-6
