@@ -54,7 +54,8 @@ class Camera:
         self.near = validate.number(near, "camera near", low=0, low_open=True)
         if (not isinstance(size, (list, tuple)) or len(size) != 2
                 or not all(isinstance(s, (int, np.integer)) and not isinstance(s, bool) and s > 0 for s in size)):
-            raise SceneError(f"camera size: expected [width, height] as two positive integers, got {validate.show(size)}")
+            raise SceneError(f"camera size: expected [width, height] as two positive integers, got "
+                             f"{validate.show(size)}")
         if max(size) > MAX_SIDE:
             raise SceneError(f"camera size: expected at most {MAX_SIDE} pixels a side, got {validate.show(size)}")
         self.size = (int(size[0]), int(size[1]))

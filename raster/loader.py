@@ -154,7 +154,8 @@ def scene_from_dict(data: dict, source: str = "<scene>", base=Path("."), memory_
         label = _label("material", i, table)
         _check(table, MATERIAL_KINDS, source, label, required=("name",))
         if table["name"] in materials:
-            raise SceneError(where(source, label, "key 'name'", f"duplicate material name {validate.show(table['name'])}"))
+            raise SceneError(where(source, label, "key 'name'",
+                                   f"duplicate material name {validate.show(table['name'])}"))
         materials[table["name"]] = _build(source, label, table, Material)
 
     objects, names = [], set()
@@ -162,7 +163,8 @@ def scene_from_dict(data: dict, source: str = "<scene>", base=Path("."), memory_
         label = _label("object", i, table)
         objects.append(_object(source, label, table, materials, base, memory_budget))
         if objects[-1].name in names:
-            raise SceneError(where(source, label, "key 'name'", f"duplicate object name {validate.show(objects[-1].name)}"))
+            raise SceneError(where(source, label, "key 'name'",
+                                   f"duplicate object name {validate.show(objects[-1].name)}"))
         names.add(objects[-1].name)
     if not objects:
         raise SceneError(where(source, "[[object]]", "expected at least one object"))

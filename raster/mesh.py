@@ -283,7 +283,8 @@ def sphere(center=(0.0, 0.0, 0.0), radius=1.0, *, segments=48, rings=24, smooth=
     segments = validate.number(segments, "sphere segments", low=3, integer=True)
     rings = validate.number(rings, "sphere rings", low=2, integer=True)
     smooth = validate.boolean(smooth, "sphere smooth")
-    budget.tessellation(2 * segments * (rings - 1), smooth, memory_budget, f"sphere segments = {segments}, rings = {rings}")
+    budget.tessellation(2 * segments * (rings - 1), smooth, memory_budget,
+                        f"sphere segments = {segments}, rings = {rings}")
     theta = np.pi * np.arange(1, rings) / rings                     # polar angle of inner rings
     phi = 2 * np.pi * np.arange(segments) / segments
     st, ct = np.sin(theta)[:, None], np.cos(theta)[:, None]

@@ -98,7 +98,9 @@ def test_a_folder_that_takes_no_new_file_is_one_line_before_rendering(tmp_path, 
                                                                      number):
     _fail_on(monkeypatch, "open", number, lambda path, *rest: str(path) == str(tmp_path))       # O_TMPFILE
     _fail_on(monkeypatch, "mkdir", number)
-    monkeypatch.setattr(files.tempfile, "mkstemp", lambda **kw: (_ for _ in ()).throw(OSError(number, "no")))
+    def no_mkstemp(**kwargs):
+        raise OSError(number, os.strerror(number))
+    monkeypatch.setattr(files.tempfile, "mkstemp", no_mkstemp)
     code, err = run_cli(capsys, "-o", previous[0], "--preview", previous[1])
     assert_one_clean_line(code, err, f"out.exr: cannot write in folder {tmp_path}: {os.strerror(number)}")
     assert_untouched(previous)

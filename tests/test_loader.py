@@ -99,7 +99,8 @@ MALFORMED = [
     (edit("fov = 40", 'fov = 40\nnear = "close"'), "[camera]: key 'near': expected a number"),
     (edit("fov = 40", "fov = 40\nzoom = 2"), "[camera]: unknown key 'zoom'"),
     (edit("[camera]", "[[camera]]"), "[camera]: expected a table, got [{ eye = "),
-    (BASE.split("[camera]")[0] + "camera = 3\n" + BASE.split("size = [32, 24]")[1], "[camera]: expected a table, got 3"),
+    (BASE.split("[camera]")[0] + "camera = 3\n" + BASE.split("size = [32, 24]")[1],
+     "[camera]: expected a table, got 3"),
     (BASE.split("[camera]")[0], "[camera]: missing table"),
     # top level
     (edit("ambient = [0.05, 0.05, 0.05]", "ambient = [0.05, 0.05]"), "top level: key 'ambient': expected a number or "
@@ -159,7 +160,8 @@ MALFORMED = [
      "[[object]] 'floor': key 'vertices': expected a list of >= 3 points"),
     (edit("vertices = [[-2, 0, 2], [2, 0, 2], [2, 0, -2], [-2, 0, -2]]", "vertices = [[0, 0, 0], [1, 0], [1, 1, 0]]"),
      "[[object]] 'floor': key 'vertices': expected a list of >= 3 points"),
-    (edit("vertices = [[-2, 0, 2], [2, 0, 2], [2, 0, -2], [-2, 0, -2]]", "vertices = [[0, 0, 0], [1, 1, 1], [2, 2, 2]]"),
+    (edit("vertices = [[-2, 0, 2], [2, 0, 2], [2, 0, -2], [-2, 0, -2]]",
+          "vertices = [[0, 0, 0], [1, 1, 1], [2, 2, 2]]"),
      "[[object]] 'floor': key 'vertices': polygon vertices: the polygon has no area"),
     (edit("vertices = [[-2, 0, 2], [2, 0, 2], [2, 0, -2], [-2, 0, -2]]",
           "vertices = [[-2, 0, 2], [2, 0, 2], [2, 0.5, -2], [-2, 0, -2]]"),
@@ -224,7 +226,8 @@ assert len(MALFORMED) >= 60
 #: How a message names the place: a table and a key (or the table's own problem), or the
 #: line and column of text that is not UTF-8 or TOML.
 PLACE = re.compile(r": (\[camera\]|top level|\[\[(material|object|light)\]\]( '[^']+'| #\d+)?): "
-                   r"(key '\w+': |unknown key '|missing |expected |duplicate )|: line \d+, column \d+: |nested too deeply")
+                   r"(key '\w+': |unknown key '|missing |expected |duplicate )"
+                   r"|: line \d+, column \d+: |nested too deeply")
 
 
 def write(tmp_path, text, name="scene.toml"):
@@ -377,7 +380,8 @@ DEGENERATE = [
                                           "vertices = [[-2, 1, 2], [2, 1, 2], [2, 1, -2], [-2, 1, -2]]")),
     ("a sphere of three segments and two rings", edit("radius = 0.5", "radius = 0.5\nsegments = 3\nrings = 2")),
     ("black, shiny and transparent materials", edit("kd = [0.6, 0.1, 0.1]", "kd = [0, 0, 0]\nns = 0\nkt = 1.0")),
-    ("a 1 x 1 image with a 179.9 degree view", edit("size = [32, 24]", "size = [1, 1]", edit("fov = 40", "fov = 179.9"))),
+    ("a 1 x 1 image with a 179.9 degree view",
+     edit("size = [32, 24]", "size = [1, 1]", edit("fov = 40", "fov = 179.9"))),
     ("no lights", BASE.split("[[light]]")[0]),
 ]
 
