@@ -133,14 +133,16 @@ class Geometry:
 
         Screen-space barycentrics ``l_k`` are linear in (x, y), ``l_k / z_k`` too, and so are
         their sums with the clipped vertices' barycentrics ``bary``: everything a fragment
-        needs is three linear functions, anchored for precision at the farthest vertex (the
-        smallest values) moved into the image (a vertex clipped at the near plane can lie
-        far outside it, where the functions are huge).
+        needs is three linear functions, anchored at the first vertex for precision; a
+        triangle reaching far outside the image (clipped at the near plane, its functions
+        huge there) is anchored at its farthest vertex (the smallest values) moved into it.
         """
         x, y, inv_z = self.xy[..., 0], self.xy[..., 1], 1.0 / self.depth
-        far = np.argmax(self.depth, axis=1)[:, None]
-        ax = np.clip(np.take_along_axis(x, far, axis=1)[:, 0], 0, self.view.width)
-        ay = np.clip(np.take_along_axis(y, far, axis=1)[:, 0], 0, self.view.height)
+        w, h = self.view.size
+        outside = ((x < -w) | (x > 2 * w) | (y < -h) | (y > 2 * h)).any(axis=1)
+        anchor = np.where(outside, np.argmax(self.depth, axis=1), 0)[:, None]
+        ax = np.clip(np.take_along_axis(x, anchor, axis=1)[:, 0], 0, w)
+        ay = np.clip(np.take_along_axis(y, anchor, axis=1)[:, 0], 0, h)
         # Edge function of the side (i, j) opposite vertex k: l_k = (y_i - y_j) x + (x_j - x_i) y + ...
         i, j = [1, 2, 0], [2, 0, 1]
         per_x, per_y = y[:, i] - y[:, j], x[:, j] - x[:, i]             # (T, 3): d l_k / dx, d l_k / dy
