@@ -126,19 +126,26 @@ class Geometry:
 
     @cached_property
     def edge_planes(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per image-space triangle, ``anchor`` (T, 2) (its first vertex) and ``per_vertex``
+        """Per image-space triangle, ``anchor`` (T, 2) and ``per_vertex``
         (T, 3, 3): row k holds the coefficients (c0, c1, c2) of ``l_k / z_k``, the screen-space
         barycentric of vertex k over its camera z, as ``c0 (x - ax) + c1 (y - ay) + c2``.
 
-        Screen-space barycentrics are linear in the image point, and so are they divided by
-        the vertices' depths; anchoring at the first vertex keeps the evaluation precise.
+        Screen-space barycentrics ``l_k`` are linear in (x, y), ``l_k / z_k`` too, and so are
+        their sums with the clipped vertices' barycentrics ``bary``: everything a fragment
+        needs is three linear functions, anchored at the first vertex for precision; a
+        triangle reaching far outside the image (clipped at the near plane, its functions
+        huge there) is anchored at its farthest vertex (the smallest values) moved into it.
         """
         x, y, inv_z = self.xy[..., 0], self.xy[..., 1], 1.0 / self.depth
-        ax, ay = x[:, :1], y[:, :1]
+        w, h = self.view.size
+        outside = ((x < -w) | (x > 2 * w) | (y < -h) | (y > 2 * h)).any(axis=1)
+        anchor = np.where(outside, np.argmax(self.depth, axis=1), 0)[:, None]
+        ax = np.clip(np.take_along_axis(x, anchor, axis=1), 0, w)       # (T, 1)
+        ay = np.clip(np.take_along_axis(y, anchor, axis=1), 0, h)
         # Edge function of the side (i, j) opposite vertex k: l_k = (y_i - y_j) x + (x_j - x_i) y + ...
         i, j = [1, 2, 0], [2, 0, 1]
         at_anchor = (x[:, i] - ax) * (y[:, j] - ay) - (x[:, j] - ax) * (y[:, i] - ay)
-        twice_area = at_anchor[:, 0]                   # the anchor lies on the other two sides
+        twice_area = at_anchor.sum(axis=1)
         scale = inv_z / np.where(twice_area == 0, 1.0, twice_area)[:, None]
         per_vertex = np.empty(x.shape + (3,))
         np.multiply(y[:, i] - y[:, j], scale, out=per_vertex[..., 0])
@@ -216,7 +223,7 @@ def prepare(scene: Scene, camera: Camera | None = None, cull_backfaces: bool = T
 
     source = np.nonzero(keep)[0]
     camera_pts = cam.to_camera(tri.world[source])
-    source, camera_pts, bary, clipped = clip_near(source, camera_pts, cam.near)
+    source, camera_pts, bary, clipped = clip_near(source, camera_pts, cam.clip_distance(camera_pts))
     return Geometry(triangles=tri, view=cam, backfacing=backfacing, source=source, camera=camera_pts,
                     xy=cam.camera_to_image(camera_pts), bary=bary, culled=culled, clipped=clipped)
 

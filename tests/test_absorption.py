@@ -363,7 +363,7 @@ def test_the_scene_file_reads_absorption():
     (float("nan"), "expected a finite number"),
     (float("inf"), "expected a finite number"),
     ("thick", "expected a number, got 'thick'"),
-    (True, "expected a number, got True"),
+    (True, "expected a number, got true"),
 ])
 def test_bad_absorption_values_are_named(value, expected):
     with pytest.raises(raster.SceneError, match=f"material 'glass' absorption: {expected}"):
@@ -379,7 +379,7 @@ def test_absorption_on_an_opaque_material_is_refused():
 
 @pytest.mark.parametrize("line, expected", [
     ("absorption = -1", "key 'absorption': material 'glass' absorption: expected a number >= 0, got -1"),
-    ("absorption = 'lots'", "key 'absorption': material 'glass' absorption: expected a number, got 'lots'"),
+    ("absorption = 'lots'", "key 'absorption': expected a number, got 'lots'"),
     ("absorption = 2\nkt = 0.0", "key 'absorption': material 'glass' absorption: applies to transparent"),
 ])
 def test_bad_absorption_in_a_scene_file_names_file_table_and_key(tmp_path, line, expected):

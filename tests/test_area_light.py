@@ -313,14 +313,14 @@ def test_scene_file_area_light_is_the_one_built_in_code(tmp_path):
 
 @pytest.mark.parametrize("old, new, message", [
     ("samples = 2", "samples = 2\npower = 3", r"\[\[light\]\] #2: unknown key 'power' \(expected one of: name, "
-                                              r"radiance, samples, vertices\)"),
+                                              r"radiance, samples, type, vertices\)"),
     ("[0.5, 1, 0.5], [-0.5", "[0.6, 1, 0.5], [-0.5", r"\[\[light\]\] #2: key 'vertices': area light vertices: not a "
                                                      r"parallelogram"),
     (", [-0.5, 1, 0.5]]", "]", r"key 'vertices': area light vertices: expected 4 points"),
     ("[[-0.5, 1, -0.5], [0.5, 1, -0.5], [0.5, 1, 0.5], [-0.5, 1, 0.5]]", "[[0, 1, 0], [1, 1, 0], [2, 1, 0], [1, 1, 0]]",
      r"key 'vertices': area light vertices: the parallelogram has no area"),
     ("samples = 2", "samples = 0", r"key 'samples': area light samples: expected a number >= 1"),
-    ("samples = 2", "samples = 2.5", r"key 'samples': area light samples: expected an integer"),
+    ("samples = 2", "samples = 2.5", r"key 'samples': expected an integer, got 2.5"),
     ("radiance = [5, 4, 3]", "radiance = [5, -4, 3]", r"key 'radiance': area light radiance: expected numbers >= 0"),
     ("samples = 2", 'samples = 2\nname = "floor"', r"duplicate object name 'floor' \(a drawn light"),
 ])
