@@ -39,7 +39,7 @@ import numpy as np
 
 from raster import SceneError, write_exr
 from raster.files import write_atomically
-from raster.output.exr import channels_of, header_of
+from raster.output.exr import channels_of, header_of, layers_job
 from raster.output.preview import to_srgb8
 
 from . import figures
@@ -210,7 +210,6 @@ def _section_image(image, caption, exposure, where):
 def write_reference_exr(path, c) -> Path:
     """The reference's arrays as an EXR with the raster's channel names (see the module
     docstring), atomically."""
-    import OpenEXR
 
     ref = c.reference
     like = SimpleNamespace(rgb=c.expected, depth=ref.depth, normal=ref.normal, object_id=ref.object_id,
@@ -225,12 +224,7 @@ def write_reference_exr(path, c) -> Path:
     header.update(software=f"validation (Mitsuba 3, {c.variant})",
                   comments=f"Mitsuba reference ({settings}); RGB = the radiance the raster is compared with "
                            f"({'shadowed' if c.shadowed else 'unshadowed'}); object_id indexes raster:objects")
-
-    def write(tmp):
-        with OpenEXR.File(header, channels) as f:
-            f.write(tmp)
-
-    return write_atomically(path, write, ".exr")
+    return write_atomically(*layers_job(path, header, channels))
 
 
 def _plain(value):

@@ -104,11 +104,15 @@ def write_exr(path, image) -> Path:
 def exr_job(path, image) -> tuple:
     """``(path, write, suffix)`` for :func:`raster.files.write_all_atomically`: the path
     checked, the channels made and checked, nothing written yet."""
+    return layers_job(path, header_of(image), channels_of(image))
+
+
+def layers_job(path, header: dict, channels: dict) -> tuple:
+    """``(path, write, suffix)`` writing float32 ``channels`` under ``header`` to ``path``
+    (ending in .exr), for :func:`raster.files.write_all_atomically`."""
     import OpenEXR
 
     path = check_target(path, ".exr")
-    channels = channels_of(image)
-    header = header_of(image)
 
     def write(tmp):
         with OpenEXR.File(header, channels) as f:
