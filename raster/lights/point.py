@@ -59,8 +59,8 @@ def radial_samples(position, intensity, falloff, points) -> LightSamples:
     in float64 (in float32 the squared length of a vector shorter than about 1e-19
     underflows); there the inverse-square law is clamped, with a :class:`NearLightWarning`."""
     direction, distance = unit_and_length(difference(position.astype(points.dtype), points))
-    near = np.flatnonzero(distance < NEAREST)
-    if len(near):
+    if distance.size and distance.min() < NEAREST:
+        near = np.flatnonzero(distance < NEAREST)
         to_light = position - points[near].astype(np.float64)
         direction[near] = unit(to_light)
         if falloff.physical and np.any(to_light):            # not only points at the source itself

@@ -15,7 +15,8 @@ class Frame:
     scene, geometry : what is rendered; fragments : what visibility handed on;
     shadows : the shadow stage (``raster.shadows``), whose ``blocked`` gives each light
     sample's blocked fraction; per_light : the modes also return each light's part.
-    Material coefficients are float32 tables by object id.
+    Material coefficients are float32 tables by object id; where every object has the
+    same material, :meth:`per_object` hands on one column that broadcasts.
     """
 
     def __init__(self, scene, geometry, fragments, shadows, per_light=False):
@@ -30,20 +31,24 @@ class Frame:
         self.emission_planar = emission if emission.any() else None
         self.ns, self.phong = m["ns"].astype(np.float32), m["phong"]
         self.eye = scene.camera.eye
+        self.one_material = all(np.all(t == t[:1]) for t in m.values())
 
-    def constant(self, pts) -> np.ndarray:
-        """(n, 3) the term that no light varies: ``k_a I_a``, plus the material's emission
-        where the point is seen from the front of its surface."""
-        return self.constant_of(pts.object, pts.source).T
+    def per_object(self, table, objects) -> np.ndarray:
+        """``table[..., objects]`` for a table by object id (its last axis), or ``table[..., :1]``
+        where every object has the same material."""
+        if self.one_material:
+            return table[..., :1]
+        return take_columns(table, objects) if table.ndim == 2 else np.take(table, objects)
 
     def constant_of(self, objects, sources=None, front=None) -> np.ndarray:
-        """(3, n) the constant term on ``objects`` (n,), seen from the front of source
-        triangles ``sources`` (or where ``front``, (n,) bool)."""
-        term = take_columns(self.ka_ia_planar, objects)
+        """(3, n) the term that no light varies on ``objects`` (n,): ``k_a I_a``, plus the
+        material's emission where seen from the front of source triangles ``sources`` (or
+        where ``front``, (n,) bool); (3, 1) where it is the same everywhere."""
+        term = self.per_object(self.ka_ia_planar, objects)
         if self.emission_planar is not None:
             if front is None:
                 front = ~np.take(self.geometry.backfacing, sources)
-            term += take_columns(self.emission_planar, objects) * front
+            term = term + self.per_object(self.emission_planar, objects) * front
         return term
 
     def pixel_shadows(self, i, points32, pts, normal, samples=None):
@@ -60,7 +65,7 @@ class Frame:
 def light_rgb(frame: Frame, objects, a, b) -> np.ndarray:
     """(L, 3, n) each light's radiance ``I_l (k_d a + k_s b)`` from its scalars ``a``, ``b`` (L, n)
     at points on ``objects`` (n,)."""
-    kd, ks = take_columns(frame.kd_planar, objects), take_columns(frame.ks_planar, objects)
+    kd, ks = frame.per_object(frame.kd_planar, objects), frame.per_object(frame.ks_planar, objects)
     out = np.empty((len(a), 3, len(objects)), dtype=np.float32)
     for i, light in enumerate(frame.lights):
         for k in range(3):
@@ -79,5 +84,6 @@ def corner_rgb(frame: Frame, points, normals, objects) -> np.ndarray:
     a = np.zeros((len(frame.lights), len(points)), dtype=np.float32)
     b = np.zeros_like(a)
     for i, light in enumerate(frame.lights):
-        a[i], b[i] = light_terms(light.samples(points), normals, to_eye, frame.ns[objects], frame.phong[objects])
+        a[i], b[i] = light_terms(light.samples(points), normals, to_eye, frame.per_object(frame.ns, objects),
+                                 frame.per_object(frame.phong, objects))
     return light_rgb(frame, objects, a, b)

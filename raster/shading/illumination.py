@@ -29,33 +29,43 @@ import numpy as np
 from ..arrays import dot
 
 
-def light_terms(samples, normal, to_eye, ns, phong, unblocked=None) -> tuple[np.ndarray, np.ndarray]:
+def light_terms(samples, normal, to_eye, ns, phong, unblocked=None, n_dot_v=None) -> tuple[np.ndarray, np.ndarray]:
     """One light's diffuse and specular scalars ``a``, ``b`` (n,) at n points.
 
     Parameters
     ----------
     samples : the light's :class:`raster.lights.LightSamples` at the points.
     normal, to_eye : (n, 3) unit shading normals and unit vectors towards the eye.
-    ns : (n,) specular exponents; phong : (n,) bool, Phong's V.R instead of Blinn's N.H.
+    ns : (n,) or (1,) specular exponents; phong : (n,) or (1,) bool, Phong's V.R instead of
+        Blinn's N.H ((1,): the same for every point).
     unblocked : (S, n) the unblocked fraction of each sample, or None (all of it).
+    n_dot_v : (n,) ``N . V`` if already known (it is the same for every light).
     """
     direction = samples.direction
     n_dot_l = dot(direction, normal)
+    if n_dot_v is None:
+        n_dot_v = dot(normal, to_eye)
     weight = samples.scale if unblocked is None else samples.scale * unblocked
     weight = np.where(n_dot_l > 0, weight, 0)
-    cos_spec = _specular_cosine(n_dot_l, dot(normal, to_eye), dot(direction, to_eye), phong)
-    spec = np.where(cos_spec > 0, power(np.maximum(cos_spec, 0), ns), 0)
+    cos_spec = _specular_cosine(n_dot_l, n_dot_v, dot(direction, to_eye), phong)
+    spec = power(np.maximum(cos_spec, 0, out=cos_spec), ns)
+    if not np.all(ns > 0):                                      # 0 ** 0 = 1 where the cosine is negative
+        spec = np.where(cos_spec > 0, spec, 0)
     a, b = weight * n_dot_l, weight * spec
     return (a[0], b[0]) if len(a) == 1 else (a.sum(axis=0), b.sum(axis=0))
 
 
 def _specular_cosine(n_dot_l, n_dot_v, l_dot_v, phong):
-    """(S, n) Blinn's N.H or, where ``phong``, V.R, from the three cosines."""
+    """(S, n) Blinn's N.H or, where ``phong``, V.R, from the three cosines (a new array)."""
     blinn = None
     if not np.all(phong) or not np.size(phong):                 # no points: an empty array, not None
-        length = np.sqrt(np.maximum(2 + 2 * l_dot_v, 0))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            blinn = np.where(length > 0, (n_dot_l + n_dot_v) / length, 0)
+        # |L + V| = sqrt(2 + 2 L.V); where it rounds to 0 (L = -V), N.H is at most 1 all the same
+        length = np.multiply(l_dot_v, 2)
+        length += 2
+        np.sqrt(np.maximum(length, np.finfo(length.dtype).tiny, out=length), out=length)
+        blinn = n_dot_l + n_dot_v
+        blinn /= length
+        np.minimum(blinn, 1, out=blinn)
     if not np.any(phong):
         return blinn
     mirror = 2 * n_dot_l * n_dot_v - l_dot_v
@@ -67,15 +77,20 @@ def power(base, exponent) -> np.ndarray:
     exponent is the same integer (much faster than NumPy's float power), else by exp and log."""
     first = exponent.flat[0] if np.size(exponent) else 0
     if np.all(exponent == first) and float(first).is_integer() and 0 <= first < 1 << 16:
-        result = np.ones_like(base)
-        square, k = base.copy(), int(first)
-        while k:
+        k = int(first)
+        if k == 0:
+            return np.ones_like(base)
+        square, result = base.copy(), None
+        while True:                     # square holds base ** (2 ** i) for the i-th bit of k
             if k & 1:
-                result *= square
+                if result is None:
+                    result = square if k == 1 else square.copy()
+                else:
+                    result *= square
             k >>= 1
-            if k:
-                square *= square
-        return result
+            if not k:
+                return result
+            square *= square
     with np.errstate(divide="ignore"):
         return np.where(base > 0, np.exp(exponent * np.log(base)), np.where(exponent == 0, 1, 0)).astype(base.dtype)
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..arrays import take_columns
+from ..arrays import dot, take_columns
 from ..surface import evaluate
 from .frame import Frame, corner_rgb, light_rgb
 from .illumination import light_terms
@@ -51,7 +51,8 @@ class _Mode:
 
     def _shaded(self, pts, lights, blocked) -> Shaded:
         """The result from each light's radiance (L, 3, n) at the points: the constant term plus their sum."""
-        rgb = np.ascontiguousarray(self.frame.constant(pts).T)
+        rgb = np.empty((3, len(pts)), dtype=np.float32)
+        rgb[:] = self.frame.constant_of(pts.object, pts.source)
         for part in lights:
             rgb += part
         return Shaded(rgb=rgb, parts=lights if self.frame.per_light else None, blocked=blocked)
@@ -83,7 +84,8 @@ class Phong(_Mode):
     def shade(self, pts) -> Shaded:
         frame = self.frame
         normal, points32, to_eye = pts.normal, pts.position, pts.to_eye
-        ns, phong = np.take(frame.ns, pts.object), np.take(frame.phong, pts.object)
+        ns, phong = frame.per_object(frame.ns, pts.object), frame.per_object(frame.phong, pts.object)
+        n_dot_v = dot(normal, to_eye)
         n_lights = len(frame.lights)
         a = np.zeros((n_lights, len(pts)), dtype=np.float32)
         b = np.zeros_like(a)
@@ -92,7 +94,7 @@ class Phong(_Mode):
             samples = light.samples(points32)
             fraction = frame.pixel_shadows(i, points32, pts, normal, samples)
             unblocked = None if fraction is None else 1 - fraction
-            a[i], b[i] = light_terms(samples, normal, to_eye, ns, phong, unblocked)
+            a[i], b[i] = light_terms(samples, normal, to_eye, ns, phong, unblocked, n_dot_v)
             if fraction is not None:
                 blocked[i] = fraction.mean(axis=0)
         return self._shaded(pts, light_rgb(frame, pts.object, a, b), blocked)
