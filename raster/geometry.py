@@ -125,16 +125,18 @@ class Geometry:
         return len(self.source)
 
     @cached_property
-    def edge_planes(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per image-space triangle, ``anchor`` (T, 2) and ``per_vertex``
-        (T, 3, 3): row k holds the coefficients (c0, c1, c2) of ``l_k / z_k``, the screen-space
-        barycentric of vertex k over its camera z, as ``c0 (x - ax) + c1 (y - ay) + c2``.
+    def edge_planes(self) -> np.ndarray:
+        """Per image-space triangle (T, 3, 3): row k holds the coefficients (c0, c1, c2) of
+        ``l_k / z_k``, the screen-space barycentric of vertex k over its camera z, as
+        ``c0 x + c1 y + c2`` at image point (x, y).
 
         Screen-space barycentrics ``l_k`` are linear in (x, y), ``l_k / z_k`` too, and so are
         their sums with the clipped vertices' barycentrics ``bary``: everything a fragment
-        needs is three linear functions, anchored at the first vertex for precision; a
-        triangle reaching far outside the image (clipped at the near plane, its functions
-        huge there) is anchored at its farthest vertex (the smallest values) moved into it.
+        needs is three linear functions. They are set up relative to an anchor for
+        precision: the first vertex, or for a triangle reaching far outside the image
+        (clipped at the near plane, its functions huge there) its farthest vertex (the
+        smallest values), moved into the image; then carried to the image origin, which
+        costs nothing in float64 since every value asked for lies in the image.
         """
         x, y, inv_z = self.xy[..., 0], self.xy[..., 1], 1.0 / self.depth
         w, h = self.view.size
@@ -151,7 +153,8 @@ class Geometry:
         np.multiply(y[:, i] - y[:, j], scale, out=per_vertex[..., 0])
         np.multiply(x[:, j] - x[:, i], scale, out=per_vertex[..., 1])
         np.multiply(at_anchor, scale, out=per_vertex[..., 2])
-        return np.concatenate([ax, ay], axis=1), per_vertex
+        per_vertex[..., 2] -= per_vertex[..., 0] * ax + per_vertex[..., 1] * ay
+        return per_vertex
 
     @cached_property
     def planes(self) -> "Planes":
@@ -161,12 +164,10 @@ class Geometry:
 
 class Planes:
     """Linear functions of the image point per image-space triangle, float64, each table
-    made on first use: a value is ``c0 (x - ax) + c1 (y - ay) + c2`` with the triangle's
-    anchor. (Float64, because across a triangle that reaches from the near plane to far
+    made on first use: a value at image point (x, y) is ``c0 x + c1 y + c2``. (Float64, because across a triangle that reaches from the near plane to far
     away 1 / z varies a thousandfold, and so would float32's rounding of it.)
 
-    Each table has one contiguous row per coefficient, over the triangles: anchor (2, T);
-    inv_z (3, T): 1 / camera z; bary (9, T): the numerators of the three barycentrics in the
+    Each table has one contiguous row per coefficient, over the triangles: inv_z (3, T): 1 / camera z; bary (9, T): the numerators of the three barycentrics in the
     source triangle (three coefficients each; divided by 1 / z they are the perspective-
     correct barycentrics); normal (9, T): the numerator of the interpolated vertex normal
     (x, y, z), turned towards the eye on two-sided faces seen from behind. ``bary33``
@@ -175,7 +176,6 @@ class Planes:
 
     def __init__(self, geometry: Geometry):
         self.geometry = geometry
-        self.anchor = np.ascontiguousarray(geometry.edge_planes[0].T)
 
     @staticmethod
     def columns(table) -> np.ndarray:
@@ -184,14 +184,14 @@ class Planes:
 
     @cached_property
     def inv_z(self) -> np.ndarray:
-        return self.columns(self.geometry.edge_planes[1].sum(axis=1))       # the l_k sum to 1
+        return self.columns(self.geometry.edge_planes.sum(axis=1))       # the l_k sum to 1
 
     @cached_property
     def bary33(self) -> np.ndarray:
         """(T, 3, 3) numerator coefficients of the source triangle's barycentrics (clipped
         triangles' vertices carry barycentrics of their own)."""
         g = self.geometry
-        return np.matmul(np.swapaxes(g.bary, 1, 2), g.edge_planes[1])
+        return np.matmul(np.swapaxes(g.bary, 1, 2), g.edge_planes)
 
     @cached_property
     def bary(self) -> np.ndarray:

@@ -153,7 +153,8 @@ class _Output:
         n, n_lights = w * h, len(scene.lights)
         self.size = (w, h)
         self.rgb = np.empty((3, n), dtype=np.float32)
-        self.rgb[:] = scene.background[:, None]
+        for k in range(3):
+            self.rgb[k].fill(scene.background[k])
         self.depth = np.full(n, np.inf, dtype=np.float32)
         self.object_id = np.full(n, -1, dtype=np.int32)
         self.shadow = np.zeros((n_lights, n), dtype=np.float32)

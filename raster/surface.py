@@ -5,8 +5,8 @@ triangle and object, the camera depth z, the distance from the eye along the pix
 the world position (the eye plus z times the pixel's ray) and the unit vector towards
 the eye; on demand, the perspective-correct barycentrics in the source triangle and the
 interpolated vertex normal. Everything comes from linear functions of the image point
-per image-space triangle (:class:`raster.geometry.Planes`), evaluated relative to the
-triangle's anchor, in the float type asked for: float32 for shading, float64 for the
+per image-space triangle (:class:`raster.geometry.Planes`), evaluated in float64 and
+handed on in the float type asked for: float32 for shading, float64 for the
 per-pixel record. Shading works on blocks of about ``BLOCK`` fragments so that its
 temporaries stay in the processor's cache.
 
@@ -51,7 +51,6 @@ class SurfacePoints:
     camera_z: np.ndarray
     depth: np.ndarray
     planes: Planes = field(repr=False)
-    offset: tuple = field(repr=False)
     ray: tuple = field(repr=False)          # the pixels' camera-space rays (x, y; z = 1) and their lengths
     view: object = field(repr=False)
     camera_z64: np.ndarray = field(repr=False)     # camera z in float64
@@ -86,24 +85,24 @@ class SurfacePoints:
 
     @cached_property
     def bary(self) -> np.ndarray:
-        n = evaluate(self.planes.bary, self.triangle, self.offset)
+        n = evaluate(self.planes.bary, self.triangle, self.x, self.y)
         n *= self.camera_z64
         return n.T.astype(self.camera_z.dtype)
 
     @cached_property
     def normal(self) -> np.ndarray:
-        numerator = evaluate(self.planes.normal, self.triangle, self.offset).astype(self.camera_z.dtype)
+        numerator = evaluate(self.planes.normal, self.triangle, self.x, self.y).astype(self.camera_z.dtype)
         return unit(numerator.T)
 
 
-def evaluate(table, triangle, offset) -> np.ndarray:
-    """(k, n) values of the k linear functions in ``table`` (3 k, T) at each fragment, of its triangle."""
-    dx, dy = offset
+def evaluate(table, triangle, x, y) -> np.ndarray:
+    """(k, n) values of the k linear functions in ``table`` (3 k, T) of triangles ``triangle``
+    (n,) at image points ``x``, ``y`` (n,)."""
     out = np.empty((len(table) // 3, len(triangle)), dtype=table.dtype)
     for k in range(len(out)):
         np.take(table[3 * k], triangle, out=out[k])
-        out[k] *= dx
-        out[k] += np.take(table[3 * k + 1], triangle) * dy
+        out[k] *= x
+        out[k] += np.take(table[3 * k + 1], triangle) * y
         out[k] += np.take(table[3 * k + 2], triangle)
     return out
 
@@ -112,8 +111,7 @@ def surface_points(geometry: Geometry, x, y, triangle, dtype=np.float32) -> Surf
     """The visible points of image-space triangles ``triangle`` (n,) at image points ``x``, ``y`` (n,)."""
     dtype = np.dtype(dtype).type
     planes = geometry.planes
-    offset = (x - np.take(planes.anchor[0], triangle), y - np.take(planes.anchor[1], triangle))
-    z = 1 / evaluate(planes.inv_z, triangle, offset)[0]
+    z = 1 / evaluate(planes.inv_z, triangle, x, y)[0]
     cam = geometry.view
     # The pixel's ray in camera space is ((x - W/2) / f, (y - H/2) / f, 1).
     ray_x = (x - 0.5 * cam.width).astype(dtype)
@@ -127,7 +125,7 @@ def surface_points(geometry: Geometry, x, y, triangle, dtype=np.float32) -> Surf
     source = np.take(geometry.source, triangle)
     camera_z = z.astype(dtype)
     return SurfacePoints(x=x, y=y, triangle=triangle, source=source, object=np.take(geometry.object, source),
-                         camera_z=camera_z, depth=camera_z * length, planes=planes, offset=offset,
+                         camera_z=camera_z, depth=camera_z * length, planes=planes,
                          ray=(ray_x, ray_y, length), view=cam, camera_z64=z)
 
 

@@ -141,7 +141,7 @@ class Gouraud(_Mode):
             # per image-space triangle the three linear functions whose values over 1/z they are
             planes = self.frame.geometry.planes
             self._planes[key] = planes.columns(np.matmul(np.swapaxes(corners, 1, 2), planes.bary33))
-        rgb = evaluate(self._planes[key], pts.triangle, pts.offset)
+        rgb = evaluate(self._planes[key], pts.triangle, pts.x, pts.y)
         rgb *= pts.camera_z64
         return rgb.astype(np.float32)
 
