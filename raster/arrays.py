@@ -32,10 +32,12 @@ def radix_sort(order, values) -> np.ndarray:
 
 def take_columns(table, index) -> np.ndarray:
     """``table[:, index]`` for a table (k, N) whose rows are contiguous: one 1-D take per row
-    (much faster than a gather of rows or of a strided axis)."""
+    (much faster than a gather of rows or of a strided axis). ``index`` must be in range and
+    not negative: takes here use ``mode="clip"``, which spares NumPy's buffered bounds check
+    (twice as fast with ``out=``)."""
     out = np.empty((len(table), len(index)), dtype=table.dtype)
     for k in range(len(table)):
-        np.take(table[k], index, out=out[k])
+        np.take(table[k], index, out=out[k], mode="clip")
     return out
 
 

@@ -97,13 +97,13 @@ class SurfacePoints:
 
 def evaluate(table, triangle, x, y) -> np.ndarray:
     """(k, n) values of the k linear functions in ``table`` (3 k, T) of triangles ``triangle``
-    (n,) at image points ``x``, ``y`` (n,)."""
+    (n,) at image points ``x``, ``y`` (n,); takes in ``mode="clip"`` as in :func:`raster.arrays.take_columns`."""
     out = np.empty((len(table) // 3, len(triangle)), dtype=table.dtype)
     for k in range(len(out)):
-        np.take(table[3 * k], triangle, out=out[k])
+        np.take(table[3 * k], triangle, out=out[k], mode="clip")
         out[k] *= x
-        out[k] += np.take(table[3 * k + 1], triangle) * y
-        out[k] += np.take(table[3 * k + 2], triangle)
+        out[k] += np.take(table[3 * k + 1], triangle, mode="clip") * y
+        out[k] += np.take(table[3 * k + 2], triangle, mode="clip")
     return out
 
 
@@ -122,9 +122,9 @@ def surface_points(geometry: Geometry, x, y, triangle, dtype=np.float32) -> Surf
     length += ray_y * ray_y
     length += 1
     np.sqrt(length, out=length)
-    source = np.take(geometry.source, triangle)
+    source = np.take(geometry.source, triangle, mode="clip")
     camera_z = z.astype(dtype)
-    return SurfacePoints(x=x, y=y, triangle=triangle, source=source, object=np.take(geometry.object, source),
+    return SurfacePoints(x=x, y=y, triangle=triangle, source=source, object=np.take(geometry.object, source, mode="clip"),
                          camera_z=camera_z, depth=camera_z * length, planes=planes,
                          ray=(ray_x, ray_y, length), view=cam, camera_z64=z)
 

@@ -181,7 +181,7 @@ class KeyBuffer:
             np.ascontiguousarray(self.keys[:self.height, :self.width])
         flat = keys.reshape(-1)
         pixel = np.flatnonzero(flat != EMPTY)
-        triangle = np.take(flat, pixel)
+        triangle = np.take(flat, pixel, mode="clip")
         return pixel, depthkey.triangle(triangle, self.layout, out=triangle).view(np.int64)
 
 

@@ -38,7 +38,7 @@ class Frame:
         where every object has the same material."""
         if self.one_material:
             return table[..., :1]
-        return take_columns(table, objects) if table.ndim == 2 else np.take(table, objects)
+        return take_columns(table, objects) if table.ndim == 2 else np.take(table, objects, mode="clip")
 
     def constant_of(self, objects, sources=None, front=None) -> np.ndarray:
         """(3, n) the term that no light varies on ``objects`` (n,): ``k_a I_a``, plus the

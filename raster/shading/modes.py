@@ -168,7 +168,7 @@ class Flat(_Mode):
         self.total = self.lights.sum(axis=0) + frame.constant_of(tri.polygon_object[used], front=front)
 
     def _slot(self, pts):
-        return np.take(self.slot, np.take(self.frame.geometry.polygon, pts.source))
+        return np.take(self.slot, np.take(self.frame.geometry.polygon, pts.source, mode="clip"), mode="clip")
 
     def normals(self, pts) -> np.ndarray:
         return take_columns(self.normal, self._slot(pts)).T
