@@ -191,6 +191,8 @@ class Planes:
         """(T, 3, 3) numerator coefficients of the source triangle's barycentrics (clipped
         triangles' vertices carry barycentrics of their own)."""
         g = self.geometry
+        if g.clipped == 0:                      # every vertex is its source triangle's own
+            return g.edge_planes
         return np.matmul(np.swapaxes(g.bary, 1, 2), g.edge_planes)
 
     @cached_property
@@ -239,6 +241,8 @@ def clip_near(source, pts, near):
     eye3 = np.broadcast_to(np.eye(3), pts.shape).copy()
     inside = pts[..., 2] >= near
     n_in = inside.sum(axis=1)
+    if n_in.size == 0 or n_in.min() == 3:
+        return source, pts, eye3, 0
     whole = n_in == 3
     out_src, out_pts, out_bary = [source[whole]], [pts[whole]], [eye3[whole]]
 
