@@ -22,11 +22,12 @@ from .loader import load_scene
 from .mesh import Mesh
 from .output.exr import read_exr, write_exr
 from .output.preview import write_png
+from .plan import Plan, plan
 from .render import METHODS, TransparencyWarning, render
 from .scene import Material, Object, Scene
 
 __all__ = [
-    "AreaLight", "Camera", "DirectionalLight", "Image", "Light", "METHODS", "Material", "Mesh", "Object", "PointLight",
-    "Scene", "SceneError", "SpotLight", "TransparencyWarning", "load_scene", "mesh", "prepare", "read_exr", "render",
-    "write_exr", "write_png",
+    "AreaLight", "Camera", "DirectionalLight", "Image", "Light", "METHODS", "Material", "Mesh", "Object", "Plan",
+    "PointLight", "Scene", "SceneError", "SpotLight", "TransparencyWarning", "load_scene", "mesh", "plan", "prepare",
+    "read_exr", "render", "write_exr", "write_png",
 ]

@@ -44,8 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--shading", default="phong", choices=list(SHADING) + ["auto"],
                         help="flat: one evaluation per polygon; gouraud: vertex intensities interpolated; "
                         "phong: normals interpolated, model per pixel (default); 'auto': the cheapest exact")
-    render.add_argument("--shadows", default="none", choices=list(SHADOWS),
-                        help="none (default); volume: Crow's shadow volumes, exact for polygons")
+    render.add_argument("--shadows", default="none", choices=list(SHADOWS) + ["auto"],
+                        help="none (default); map: shadow maps; volume: Crow's shadow volumes, exact for polygons; "
+                        "'auto': none where no occluder can shadow a visible point, else the cheapest exact")
     render.add_argument("--size", type=parse_size, metavar="WxH",
                         help="image size in pixels, overriding the scene's camera size")
     render.add_argument("--preview", metavar="PNG", help="also write an sRGB PNG preview")
@@ -121,8 +122,7 @@ def _render(args) -> int:
           f"shadows={img.stats['shadows']}, {elapsed:.3f} s "
           f"-> {args.output}")
     if "choice" in img.stats:
-        choice = img.stats["choice"]
-        print(f"auto: hsr={choice.hsr} ({choice.hsr_reason}); shading={choice.shading} ({choice.shading_reason})")
+        print(f"auto: {img.stats['choice']}")
     if args.preview:
         write_png(args.preview, img.rgb, args.exposure)
         print(f"preview -> {args.preview}")

@@ -16,7 +16,6 @@ from . import composite
 from . import hsr as hsr_methods
 from . import shading as shading_modes
 from . import shadows as shadow_methods
-from .choose import choose
 from .errors import SceneError
 from .geometry import prepare
 from .image import Image
@@ -40,11 +39,12 @@ def render(scene: Scene, hsr: str = "zbuffer", shading: str = "phong", shadows: 
     ----------
     hsr : the hidden-surface method, a name in ``raster.hsr.METHODS`` (zbuffer, scanline,
         warnock, abuffer, backface), or ``"auto"`` for the cheapest method exact for the
-        scene (``raster.choose``; the choice and its reason are in ``stats["choice"]``).
+        scene (``raster.plan``; the plan and its reasons are in ``stats["choice"]``).
     shading : ``"flat"``, ``"gouraud"``, ``"phong"``, or ``"auto"`` (as for ``hsr``).
     shadows : a name in ``raster.shadows.SHADOWS``: ``"none"``, ``"map"`` (shadow maps from
         each light by the project's Z-buffer) or ``"volume"`` (Crow's shadow volumes, exact
-        for polygons; transparent occluders pass k_t of the light).
+        for polygons; transparent occluders pass k_t of the light), or ``"auto"`` (as for
+        ``hsr``: none where no occluder can shadow a visible point).
     per_light : also return each light's contribution (``Image.per_light``).
     options : keyword options of the chosen method or shadow method, e.g.
         ``split_intersections`` (scanline: False keeps the textbook method that compares
@@ -55,10 +55,13 @@ def render(scene: Scene, hsr: str = "zbuffer", shading: str = "phong", shadows: 
     if not isinstance(scene, Scene):
         raise SceneError(f"render: expected a raster.Scene, got {type(scene).__name__}")
     choice = None
-    if "auto" in (hsr, shading):
-        choice = choose(scene)
+    if "auto" in (hsr, shading, shadows):
+        from .plan import plan
+
+        choice = plan(scene)
         hsr = choice.hsr if hsr == "auto" else hsr
         shading = choice.shading if shading == "auto" else shading
+        shadows = choice.shadows if shadows == "auto" else shadows
     method = hsr_methods.get(hsr)
     mode = shading_modes.get(shading)
     shadow_method = shadow_methods.get(shadows)

@@ -1,5 +1,5 @@
 """A new light type, hidden-surface method or shading mode needs only its own code and its
-registry entry: the loader, render, choose, the command line and the benchmark find it."""
+registry entry: the loader, render, the planner, the command line and the benchmark find it."""
 
 import io
 
@@ -94,7 +94,7 @@ def test_an_hsr_method_registered_from_a_test_is_rendered_chosen_and_benchmarked
     img, ref = raster.render(scene, hsr="test-reversed"), raster.render(scene, hsr="zbuffer")
     assert img.stats["reversed"] and np.array_equal(img.object_id, ref.object_id)
     assert np.array_equal(img.rgb, ref.rgb)
-    assert raster.choose.choose(scene).hsr == "test-reversed"          # exact and cheaper than the Z-buffer
+    assert raster.plan(scene).hsr == "test-reversed"          # exact and cheaper than the Z-buffer
     assert main(["render", "scenes/spheres.toml", "-o", str(tmp_path / "r.exr"), "--size", "24x16",
                  "--hsr", "test-reversed"]) == 0
     out = io.StringIO()

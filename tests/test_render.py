@@ -81,7 +81,7 @@ def test_backface_alone_refuses_a_concave_or_open_object():
 def test_auto_takes_the_cheapest_exact_method_and_says_why():
     img = raster.render(raster.load_scene("scenes/polyhedron.toml"), hsr="auto", shading="auto")
     assert img.stats["hsr"] == "backface" and img.stats["shading"] == "phong"
-    assert "convex" in img.stats["choice"].hsr_reason
+    assert "convex" in img.stats["choice"].why["hsr"]
     img = raster.render(raster.load_scene("scenes/transparent.toml").with_size((32, 24)), hsr="auto")
     assert img.stats["hsr"] == "abuffer"
 

@@ -1,4 +1,4 @@
-"""The ``validation`` command line: ``validation compare`` and ``validation variant``."""
+"""The ``validation`` command line: ``validation compare``, ``validation chart`` and ``validation variant``."""
 
 from __future__ import annotations
 
@@ -26,15 +26,42 @@ def build_parser() -> argparse.ArgumentParser:
                          help="raster hidden-surface method (default zbuffer; auto: the cheapest exact one)")
     compare.add_argument("--shading", default="phong", choices=list(SHADING) + ["auto"],
                          help="raster shading mode (default phong, which Mitsuba's interpolated normals reproduce)")
-    compare.add_argument("--shadows", default="none", choices=list(SHADOWS),
+    compare.add_argument("--shadows", default="none", choices=list(SHADOWS) + ["auto"],
                          help="raster shadow method (default none); with shadows the shadow regions are compared "
                          "and the radiance against Mitsuba's shadowed reference")
     compare.add_argument("--size", type=parse_size, metavar="WxH", help="image size, overriding the scene's")
     compare.add_argument("--report", metavar="DIR", help="write index.html, PNG images and the falloff plot here")
     compare.add_argument("--exposure", type=float, default=0.0, help="preview exposure in stops (default 0)")
     compare.add_argument("--check", action="store_true", help="exit with status 1 when a threshold is missed")
+    _chart_parser(sub)
     sub.add_parser("variant", help="say which Mitsuba variant would be used, and why")
     return parser
+
+
+def _chart_parser(sub):
+    from .chart import LADDER, TRUTH_K, TRUTH_M, WIDTH
+
+    chart = sub.add_parser("chart", help="chart speed against accuracy: every method and option, and Mitsuba",
+                           description="Render every configuration that applies to each scene (hidden-surface "
+                           "methods, shading modes, shadow maps and volumes, the A-buffer's anti-aliasing, area-light "
+                           "sample counts) and Mitsuba at a ladder of sample counts, time each and measure its error "
+                           "against Mitsuba's converged pixel-area average; write one chart per scene (PNG, SVG), "
+                           "chart.json, truth.json and index.html. Scenes with transparent materials are left out "
+                           "(no truth to chart them against).")
+    chart.add_argument("scenes", nargs="+", help="scene files (TOML)")
+    chart.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    chart.add_argument("--width", type=int, default=WIDTH,
+                       help=f"render each scene at most this many pixels wide (default {WIDTH})")
+    chart.add_argument("--truth-k", type=int, default=TRUTH_K,
+                       help=f"the truth's k x k samples per pixel (default {TRUTH_K})")
+    chart.add_argument("--truth-m", type=int, default=TRUTH_M,
+                       help=f"the truth's m x m area-light samples per camera sample (default {TRUTH_M})")
+    chart.add_argument("--ladder", default=",".join(map(str, LADDER)),
+                       help=f"Mitsuba's samples per pixel, comma-separated (default {','.join(map(str, LADDER))})")
+    chart.add_argument("--workers", type=int, help="processes of the local pool (default: this machine's processors)")
+    chart.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run the sweep on the Dask cluster of this scheduler (needs the 'dask' extra)")
+    chart.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
 
 
 def main(argv=None) -> int:
@@ -45,6 +72,8 @@ def main(argv=None) -> int:
 
             print(choose_variant())
             return 0
+        if args.command == "chart":
+            return _chart(args)
         return _compare(args)
     except SceneError as exc:
         print(f"validation: error: {exc}", file=sys.stderr)
@@ -68,3 +97,26 @@ def _compare(args) -> int:
         index = write_report(result, args.report, title=Path(args.scene).stem, exposure=args.exposure)
         print(f"report -> {index}")
     return 1 if args.check and result.failures() else 0
+
+
+def _chart(args) -> int:
+    from .chart import chart, pareto, raster_points
+
+    try:
+        ladder = [int(x) for x in args.ladder.split(",")]
+    except ValueError:
+        raise SceneError(f"chart --ladder: expected comma-separated sample counts, got {args.ladder!r}") from None
+    result = chart(args.scenes, args.out, width=args.width, truth_k=args.truth_k, truth_m=args.truth_m, ladder=ladder,
+                   workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
+    for name, truth in result["truths"].items():
+        points = [p for p in result["points"] if p["scene"] == name]
+        planned = next(p for p in points if p["planned"])
+        front, own = pareto(points), pareto(raster_points(points))
+        print(f"{name}: {len(points)} points, {len(front)} on the front, {len(own)} on the raster's; "
+              f"planned {planned['label']}: "
+              f"{planned['seconds']:.4f} s, error {planned['error']:.3g}; truth seeds agree to "
+              f"{truth['seed_agreement']['error']:.2g}")
+    for name, why in result["skipped"].items():
+        print(f"{name}: left out ({why})")
+    print(f"chart -> {Path(args.out) / 'index.html'}")
+    return 0

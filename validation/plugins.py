@@ -19,7 +19,9 @@ area light's textbook patch, and the integrator that makes the pixel-centre refe
   an area light's textbook twin is one patch per sample.
 * :class:`ReferenceIntegrator`: at each camera ray, every emitter evaluated in turn (no
   light selection, so no noise) at a fixed set of 2-D samples (one, the centre of the
-  sample space, unless asked), shadow rays optional, the ambient term ``k_a I_a`` and
+  sample space, unless asked; optionally shifted by the sampler's own 2-D sample at each
+  camera sample, as a Monte Carlo renderer samples its lights), shadow rays optional,
+  the ambient term ``k_a I_a`` and
   any emission seen from the front added as constants per object, and the per-pixel
   records as AOV channels. A shadow ray passes transparent surfaces (``k_t > 0``): it is
   traced on from each one it meets, each multiplying what arrives by ``k_t`` (a closed
@@ -239,7 +241,7 @@ def _classes(mi):
 
 
 def reference_integrator(mi, *, eye, objects, lights, ambient, background, shadows, emission=None,
-                         samples=((0.5, 0.5),), transmission=None, closed=None):
+                         samples=((0.5, 0.5),), transmission=None, closed=None, rotate=False):
     """The pixel-centre reference integrator (see the module docstring).
 
     Parameters
@@ -256,6 +258,9 @@ def reference_integrator(mi, *, eye, objects, lights, ambient, background, shado
         (by the geometric normal), or None.
     samples : (M, 2) the 2-D samples every emitter is evaluated at, the results averaged
         (a delta light gives the same value at each).
+    rotate : at each camera sample, shift every sample by the sampler's next 2-D sample
+        (mod 1, a Cranley-Patterson rotation): each camera sample sees its own random copy
+        of the sample set (from ``(0.5, 0.5)`` alone: one uniform random sample).
     transmission, closed : per object, in ``objects`` order, its k_t (default 0: opaque) and
         whether it is closed (one layer per passage of a shadow ray); see the module docstring.
 
@@ -346,9 +351,14 @@ def reference_integrator(mi, *, eye, objects, lights, ambient, background, shado
             emitters = [(e, light_index[e.id()]) for e in scene.emitters() if e.id() in light_index]
             count = np.bincount([i for _, i in emitters], minlength=n_lights) * len(samples)
 
+            shift = sampler.next_2d(valid) if rotate else None
+
             def step(u, state):
                 """``state`` (blocked, unshadowed, shadowed per light) plus every emitter at sample ``u``."""
                 state = list(state)
+                if shift is not None:
+                    u = u + shift
+                    u = u - dr.floor(u)
                 for emitter, i in emitters:
                     ds, weight = emitter.sample_direction(si, u, valid)
                     value = dr.select(valid, mi.Color3f(weight * bsdf.eval(ctx, si, si.to_local(ds.d), valid)), 0.0)

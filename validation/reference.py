@@ -14,7 +14,11 @@ delta lights and for the textbook twin of an area light (one delta emitter per
 sample). Mitsuba's own ``area`` emitter needs many samples: ``emitter_samples = k``
 evaluates every emitter on a k x k grid of its sample space at every pixel centre, the
 cell centres or, with ``seed``, one uniform random point per cell (stratified Monte
-Carlo, whose noise shows between seeds).
+Carlo, whose noise shows between seeds). With ``seed``, a k x k supersampled radiance is
+stratified Monte Carlo over each pixel and each light together: its pixel grid is
+jittered (Mitsuba's ``stratified`` sampler seeded with ``seed``) and each camera sample
+shifts the emitter grid by its own next 2-D sample (mod 1), so that every sample of a
+pixel sees its own copy of the grid; two seeds give two independent estimates.
 
 :func:`direct` renders with Mitsuba's own ``direct`` integrator, one light at a time
 (with several lights it would pick one at random per sample), and sums: the
@@ -94,19 +98,28 @@ def emitter_grid(k: int, seed=None) -> np.ndarray:
     return (cells + offset) / k
 
 
-def _render(mi, scene, plugins, spp, shadows, samples):
-    """One render with the reference integrator: (H, W, channels) float64."""
+def integrator_for(mi, scene, plugins, shadows, samples, rotate=False):
+    """The reference integrator (:func:`validation.plugins.reference_integrator`) for ``scene``:
+    its objects, lights, ambient and emission terms; ``samples`` and ``rotate`` as there."""
     from .plugins import reference_integrator
 
-    mi_scene = mi.load_dict(to_mitsuba(scene, plugins=plugins, spp=spp))
     m = scene.materials
     emitters = [list(light_emitters(scene, i, plugins)) for i in range(len(scene.lights))]
-    integrator = reference_integrator(mi, eye=scene.camera.eye, objects=[o.name for o in scene.objects],
-                                      lights=emitters, ambient=m["ka"] * scene.ambient, background=scene.background,
-                                      shadows=shadows, emission=m["emission"] if m["emission"].any() else None,
-                                      samples=samples, transmission=m["kt"],
-                                      closed=[not o.two_sided for o in scene.objects])
-    image = np.array(mi.render(mi_scene, integrator=integrator, spp=spp), dtype=np.float64)
+    return reference_integrator(mi, eye=scene.camera.eye, objects=[o.name for o in scene.objects],
+                                lights=emitters, ambient=m["ka"] * scene.ambient, background=scene.background,
+                                shadows=shadows, emission=m["emission"] if m["emission"].any() else None,
+                                samples=samples, transmission=m["kt"], closed=[not o.two_sided for o in scene.objects],
+                                rotate=rotate)
+
+
+def _render(mi, scene, plugins, spp, shadows, samples, seed=None):
+    """One render with the reference integrator: (H, W, channels) float64; with ``seed``
+    stratified Monte Carlo over pixel and emitter grid (see the module docstring)."""
+    d = to_mitsuba(scene, plugins=plugins, spp=spp)
+    if seed is not None:
+        d["camera"]["sampler"].update(jitter=True, seed=seed)
+    integrator = integrator_for(mi, scene, plugins, shadows, samples, rotate=seed is not None)
+    image = np.array(mi.render(mi.load_dict(d), integrator=integrator, spp=spp, seed=seed or 0), dtype=np.float64)
     expected = 3 + 9 + 7 * len(scene.lights)
     if image.shape[-1] != expected:
         raise RuntimeError(f"reference render: expected {expected} channels, got {image.shape[-1]}")
@@ -125,7 +138,9 @@ def reference(scene: Scene, plugins: str = "textbook", spp: int = 1, shadows: bo
     spp : k*k samples per pixel for the radiance (records are always at the pixel centres).
     shadows : whether ``rgb`` honours the shadow rays (``shadowed``) or not (``unshadowed``).
     emitter_samples, seed : every emitter evaluated on a k x k grid of its sample space,
-        jittered with ``seed`` (see the module docstring); 1 = once, at the centre.
+        jittered with ``seed`` (see the module docstring); 1 = once, at the centre. With
+        ``seed`` and ``spp > 1`` the supersampled radiance is stratified Monte Carlo over
+        pixel and light.
     """
     from .variant import mitsuba
 
@@ -143,8 +158,8 @@ def reference(scene: Scene, plugins: str = "textbook", spp: int = 1, shadows: bo
     shadowed = unshadowed - np.sum(lights - per_light[..., 4:], axis=2)
     if spp > 1:
         # The supersampled unshadowed radiance; the shadowed one follows from a second pass.
-        unshadowed = _render(mi, scene, plugins, spp, False, samples)[..., :3]
-        shadowed = _render(mi, scene, plugins, spp, True, samples)[..., :3]
+        unshadowed = _render(mi, scene, plugins, spp, False, samples, config["seed"])[..., :3]
+        shadowed = _render(mi, scene, plugins, spp, True, samples, config["seed"])[..., :3]
     depth = np.where(covered, image[..., 5], np.inf)
     return Reference(rgb=shadowed if shadows else unshadowed, unshadowed=unshadowed, shadowed=shadowed,
                      lights=lights, object_id=np.rint(image[..., 3]).astype(np.int32),

@@ -21,7 +21,7 @@ from .map import ShadowMap, TransparentOccluderWarning
 from .none import NoShadows
 from .volume import ShadowVolumes
 
-SHADOWS = Registry("render shadows")
+SHADOWS = Registry("render shadows", also=("auto",))
 register, get = SHADOWS.register, SHADOWS.lookup
 
 register(NoShadows)
