@@ -18,6 +18,7 @@ memory is not traced, so Mitsuba's is None.
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import time
@@ -30,9 +31,10 @@ import numpy as np
 from raster import Scene
 from raster.plan import Config
 
-#: A configuration is timed this many times after its warm-up (once when the warm-up took
-#: longer than LONG_SECONDS).
-REPEATS = 3
+#: A configuration is timed at least REPEATS times after its warm-up, and more, up to
+#: MAX_REPEATS, until the timed runs add up to TIMED_SECONDS (frames of a few milliseconds
+#: vary most); once when the warm-up took longer than LONG_SECONDS.
+REPEATS, MAX_REPEATS, TIMED_SECONDS = 3, 15, 0.1
 LONG_SECONDS = 0.5
 
 
@@ -66,7 +68,7 @@ class Raster:
 
     def __call__(self, cache_directory=None):
         image, peak, first = _traced(lambda: self.config.render(self.scene))
-        repeats = self.repeats if first < LONG_SECONDS else 1
+        repeats = 1 if first >= LONG_SECONDS else min(max(self.repeats, math.ceil(TIMED_SECONDS / first)), MAX_REPEATS)
         cpu, wall = np.inf, np.inf
         for _ in range(repeats):
             c0, w0 = time.process_time(), time.perf_counter()
