@@ -46,7 +46,7 @@ def _tiny_configs(scene):
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     out, cache = tmp_path_factory.mktemp("tiny"), tmp_path_factory.mktemp("tiny-cache")
-    result = chart(["scenes/shadow_box.toml", "scenes/transparent.toml"], out, configs=_tiny_configs, workers=2,
+    result = chart(["scenes/shadow_box.toml", "scenes/transparent.toml"], out, configs=_tiny_configs, workers=1,
                    cache_directory=cache, **TINY)
     return out, cache, result
 
