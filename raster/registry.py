@@ -1,6 +1,6 @@
 """Named implementations of a stage: hidden-surface methods, light types, shadow methods,
 shading modes. Each stage keeps one :class:`Registry`; whatever reads it (render, the
-loader, choose, the command line, the benchmark, the tests) sees new entries at once."""
+loader, the planner, the command line, the benchmark, the tests) sees new entries at once."""
 
 from __future__ import annotations
 

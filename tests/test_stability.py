@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import raster
-from raster.choose import choose
+from raster.plan import plan
 from raster.hsr.backface import without_depth_test
 from raster.hsr.scanline import resolve as scanline_resolve
 from raster.hsr.zbuffer import resolve as zbuffer_resolve
@@ -398,9 +398,9 @@ def _spot_term(scene, light, material, p, n):
 
 def test_gouraud_loses_the_highlight_inside_a_polygon_and_bends_at_its_edges():
     scene = load("gouraud")
-    choice = choose(scene)
-    print(f"choose: {choice.shading}, because {choice.shading_reason}")
-    assert choice.shading == "phong" and "specular" in choice.shading_reason and "curved" in choice.shading_reason
+    choice = plan(scene)
+    print(f"plan: {choice.shading}, because {choice.why['shading']}")
+    assert choice.shading == "phong" and "specular" in choice.why["shading"] and "curved" in choice.why["shading"]
     images = {m: raster.render(scene, shading=m) for m in ("flat", "gouraud", "phong")}
     assert all(finite(img) for img in images.values())
     floor = scene.objects[0]
@@ -490,8 +490,8 @@ def test_backface_alone_refuses_a_non_convex_object_that_it_would_draw_wrong():
     scene = load("nonconvex")
     with pytest.raises(raster.SceneError, match="object 'L block' is not convex"):
         raster.render(scene, hsr="backface")
-    choice = choose(scene)
-    assert choice.hsr != "backface" and "not convex" in choice.hsr_reason
+    choice = plan(scene)
+    assert choice.hsr != "backface" and "not convex" in choice.why["hsr"]
     zbuffer = raster.render(scene)
     ids, _ = raycast(scene)
     assert (ids != zbuffer.object_id).sum() <= 10                     # edge pixels

@@ -22,7 +22,7 @@ import numpy as np
 
 import raster
 from raster import SceneError
-from raster.choose import choose
+from raster.plan import plan
 from raster.hsr.backface import without_depth_test
 from raster.lights.attenuation import NEAREST
 
@@ -471,20 +471,20 @@ MODES = ("flat", "gouraud", "phong")
 def gouraud(run: Run) -> Case:
     scene = run.scene("gouraud", None, 480)
     images = {m: raster.render(scene, shading=m) for m in MODES}
-    choice = choose(scene)
+    choice = plan(scene)
     phong = images["phong"]
     floor = phong.object_id == object_index(scene, "floor")
     row = int(np.unravel_index(np.argmax(np.where(floor, phong.rgb.mean(axis=-1), -np.inf)), floor.shape)[0])
     highlight = {m: images[m].rgb[row].mean(axis=-1) for m in MODES}
     band = mach_band_profile(scene, images)
-    numbers = {"size": list(scene.camera.size), "choose": {"shading": choice.shading, "reason": choice.shading_reason},
+    numbers = {"size": list(scene.camera.size), "choose": {"shading": choice.shading, "reason": choice.why["shading"]},
                "highlight_row": row, "highlight_peak": {m: float(v[floor[row]].max()) for m, v in highlight.items()},
                "band_row": band["band_row"], "facet_edges": int(len(band["edges"])),
                "jumps": {m: edge_jumps(band["values"][m], band["theta"], band["face"]) for m in MODES}}
     numbers["gouraud_peak_share"] = numbers["highlight_peak"]["gouraud"] / numbers["highlight_peak"]["phong"]
     return Case("gouraud", "Gouraud's lost highlight and Mach bands", "scenes/gouraud.toml",
                 f"{TESTS}::test_gouraud_loses_the_highlight_inside_a_polygon_and_bends_at_its_edges",
-                f"raster.choose names Phong shading for the scene and says why: '{choice.shading_reason}'",
+                f"raster.plan names Phong shading for the scene and says why: '{choice.why['shading']}'",
                 numbers,
                 "The three modes side by side; the radiance along the image row through Phong's highlight on the "
                 "floor (Gouraud shading evaluates the floor's two triangles at their corners and interpolates, "
@@ -637,7 +637,7 @@ def backface_nonconvex(run: Run) -> Case:
                 "(meshes/l_block.ply)",
                 f"{TESTS}::test_backface_alone_refuses_a_non_convex_object_that_it_would_draw_wrong",
                 "hsr='backface' refuses with a SceneError naming the object that is not convex; "
-                "raster.choose gives the same reason for not choosing it",
+                "raster.plan gives the same reason for not choosing it",
                 numbers,
                 "The Z-buffer's picture, the faces drawn with back faces culled but no depth test (the last face "
                 "drawn at a pixel wins; each polygon of the block in its own colour), and the pixels where that "

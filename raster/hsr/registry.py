@@ -1,6 +1,6 @@
 """The hidden-surface methods as a registry of descriptors.
 
-``render``, ``choose``, the command line, the benchmark and the cross-method tests all
+``render``, ``plan``, the command line, the benchmark and the cross-method tests all
 read :data:`METHODS`: a new method is one module that builds a :class:`Method` and one
 :func:`register` call.
 """
