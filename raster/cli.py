@@ -41,10 +41,11 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("scene", help="scene file (TOML; the format: docs/scenes.md in the repository)")
     render.add_argument("-o", "--output", required=True,
                         help="output path ending in .exr (checked before rendering, written atomically)")
-    render.add_argument("--hsr", default="zbuffer", choices=list(METHODS) + ["auto"],
-                        help="hidden-surface method (default: zbuffer); 'backface' is only exact for one "
-                        "closed convex object and refuses other scenes; 'abuffer' anti-aliases and renders "
-                        "transparency; 'auto' takes the cheapest method exact for the scene and says why")
+    render.add_argument("--hsr", default="auto", choices=list(METHODS) + ["auto"],
+                        help="hidden-surface method; 'auto' (default) takes the cheapest method exact for the "
+                        "scene and prints why (the A-buffer for transparency, back-face detection alone for one "
+                        "closed convex object, else the Z-buffer); 'backface' refuses other scenes; 'abuffer' "
+                        "anti-aliases and renders transparency")
     render.add_argument("--shading", default="phong", choices=list(SHADING) + ["auto"],
                         help="flat: one evaluation per polygon; gouraud: vertex intensities interpolated; "
                         "phong: normals interpolated, model per pixel (default); 'auto': the cheapest exact")

@@ -474,12 +474,16 @@ class Plan:
                          for key, text in self.why.items())
 
 
-def plan(scene: Scene, max_error: float | None = None, budget_s: float | None = None) -> Plan:
+def plan(scene: Scene, max_error: float | None = None, budget_s: float | None = None, *,
+         given: dict | None = None) -> Plan:
     """The planner's configuration for ``scene`` (see the module docstring).
 
     max_error : the largest acceptable chart error (mean relative radiance error of the
         covered pixels against the converged pixel-area average), or None: exact.
     budget_s : the most seconds a render may take (by the time model), or None.
+    given : choices already made, e.g. ``{"shading": "phong", "shadows": "none"}`` (keys
+        hsr, shading, shadows): the exact plan decides the others only, and ``why`` names
+        those alone. Not with a target.
     """
     if not isinstance(scene, Scene):
         raise SceneError(f"plan: expected a raster.Scene, got {type(scene).__name__}")
@@ -487,17 +491,27 @@ def plan(scene: Scene, max_error: float | None = None, budget_s: float | None = 
         max_error = validate.number(max_error, "plan max_error", low=0, low_open=True)
     if budget_s is not None:
         budget_s = validate.number(budget_s, "plan budget_s", low=0, low_open=True)
-    exact = _exact(scene)
+    given = dict(given or {})
+    unknown = set(given) - {"hsr", "shading", "shadows"}
+    if unknown:
+        raise SceneError(f"plan given: unknown choice {sorted(unknown)[0]!r} (expected hsr, shading or shadows)")
     if max_error is None and budget_s is None:
-        return exact
-    return _targeted(scene, exact, max_error, budget_s)
+        return _exact(scene, given)
+    if given:
+        raise SceneError("plan given: applies to the exact plan only, not with max_error or budget_s")
+    return _targeted(scene, _exact(scene, {}), max_error, budget_s)
 
 
-def _exact(scene: Scene) -> Plan:
-    method, passed = fast_method(scene)
-    why = {"hsr": "; ".join([method.exact_because] + passed)}
-    varies = constant_per_polygon(scene)
-    if varies:
+def _exact(scene: Scene, given: dict) -> Plan:
+    why = {}
+    if "hsr" in given:
+        method = hsr_methods.get(given["hsr"])
+    else:
+        method, passed = fast_method(scene)
+        why["hsr"] = "; ".join([method.exact_because] + passed)
+    if "shading" in given:
+        mode = given["shading"]
+    elif varies := constant_per_polygon(scene):
         mode = "phong"
         why["shading"] = f"{', '.join(varies)} make the intensity vary across a polygon: Phong's per-point model"
     else:
@@ -505,10 +519,11 @@ def _exact(scene: Scene) -> Plan:
         mode = min(cheap, key=cheap.get)
         why["shading"] = (f"faceted surfaces, lights at infinity and no specular term: the intensity is constant over "
                           f"each polygon, so {mode} shading (the cheaper of flat and Gouraud) is exact")
-    pairs = [p for per_light in shadow_casters(scene) for p in per_light]
-    if not scene.lights:
+    if "shadows" in given:
+        shadows = given["shadows"]
+    elif not scene.lights:
         shadows, why["shadows"] = "none", "no lights, no shadows"
-    elif not pairs:
+    elif not (pairs := [p for per_light in shadow_casters(scene) for p in per_light]):
         shadows = "none"
         why["shadows"] = ("no occluder can shadow a visible point (bounding spheres, planes, convex hulls): "
                           "no shadow pass")

@@ -59,7 +59,8 @@ def render(scene: Scene, hsr: str = "zbuffer", shading: str = "phong", shadows: 
     if "auto" in (hsr, shading, shadows):
         from .plan import plan
 
-        choice = plan(scene)
+        choice = plan(scene, given={key: value for key, value in
+                                    (("hsr", hsr), ("shading", shading), ("shadows", shadows)) if value != "auto"})
         hsr = choice.hsr if hsr == "auto" else hsr
         shading = choice.shading if shading == "auto" else shading
         shadows = choice.shadows if shadows == "auto" else shadows

@@ -82,10 +82,18 @@ def test_an_interrupted_render_says_so_in_one_line_and_writes_nothing(tmp_path, 
 
 
 def test_a_transparency_warning_is_one_line_and_the_render_goes_on(tmp_path, capsys):
-    assert main(["render", "scenes/transparent.toml", "-o", str(tmp_path / "t.exr"), "--size", "16x12"]) == 0
+    assert main(["render", "scenes/transparent.toml", "-o", str(tmp_path / "t.exr"), "--size", "16x12",
+                 "--hsr", "zbuffer"]) == 0
     err = capsys.readouterr().err
     assert err.startswith("raster: warning: scenes/transparent.toml: hsr='zbuffer' resolves opaque surfaces only")
     assert len(err.strip().splitlines()) == 1
+
+
+def test_the_default_method_renders_transparency_and_says_why(tmp_path, capsys):
+    assert main(["render", "scenes/transparent.toml", "-o", str(tmp_path / "t.exr"), "--size", "16x12"]) == 0
+    out, err = capsys.readouterr()
+    assert err == "" and "hsr=abuffer" in out
+    assert "auto: hsr=abuffer (its fragment lists resolve transparency" in out and "shading=" not in out.split("auto:")[1]
 
 
 @pytest.mark.parametrize("content, fragment", [

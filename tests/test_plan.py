@@ -2,6 +2,7 @@
 test against shadow volumes, the error measure against closed forms, targets and budgets."""
 
 import glob
+import sys
 
 import numpy as np
 import pytest
@@ -209,3 +210,27 @@ def test_the_readme_table_is_the_planners_choice_for_every_shipped_scene():
     assert len(rows) == 2 + len(glob.glob("scenes/*.toml"))
     missing = [row for row in rows if row not in readme.splitlines()]
     assert not missing, "README's planner table is stale: run python docs/plan_table.py"
+
+
+def test_given_choices_are_kept_and_only_the_others_are_decided_and_explained(monkeypatch):
+    scene = _block_scene([raster.DirectionalLight((-0.3, -1, -0.5), (1, 1, 1))])
+    module = sys.modules["raster.plan"]                  # the module (raster.plan is also the function)
+
+    def no_shadow_test(scene):
+        raise AssertionError("the shadow test ran although the shadows were given")
+
+    monkeypatch.setattr(module, "shadow_casters", no_shadow_test)
+    p = plan(scene, given={"shading": "phong", "shadows": "none"})
+    assert (p.hsr, p.shading, p.shadows) == ("zbuffer", "phong", "none")
+    assert set(p.why) == {"hsr"} and "shading=" not in str(p)
+    img = raster.render(scene, hsr="auto", shading="phong", shadows="none")
+    assert set(img.stats["choice"].why) == {"hsr"}
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"given": {"light": "x"}}, "plan given: unknown choice 'light'"),
+    ({"given": {"hsr": "zbuffer"}, "max_error": 0.1}, "plan given: applies to the exact plan only"),
+])
+def test_bad_given_choices_are_named(kwargs, message):
+    with pytest.raises(raster.SceneError, match=message):
+        plan(_block_scene([]), **kwargs)
