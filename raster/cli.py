@@ -1,4 +1,4 @@
-"""The ``raster`` command line: ``raster render`` and ``raster bench``.
+"""The ``raster`` command line: ``raster render``, ``raster export`` and ``raster bench``.
 
 :func:`parse_size` is shared with the ``validation`` command line.
 """
@@ -60,6 +60,22 @@ def build_parser() -> argparse.ArgumentParser:
                         help="refuse, before allocating, scenes and renders estimated to need more memory than "
                         "this, e.g. 16G or 512M (default 8G)")
 
+    export = sub.add_parser("export", help="write a scene as a Mitsuba 3 XML scene (Mitsuba's own plugins)",
+                            description="Write a TOML scene file as a Mitsuba 3 XML scene of Mitsuba's own plugins, "
+                            "its meshes as PLY files in OUT_meshes/ beside it (raster.write_mitsuba_xml; the mapping: "
+                            "docs/scenes.md). What has no built-in counterpart is printed as a warning and written "
+                            "at the top of the file. Load it with mi.load_file(OUT, optimize=False) to keep one "
+                            "shape per object, named as the object.")
+    export.add_argument("scene", help="scene file (TOML)")
+    export.add_argument("-o", "--output", required=True, help="output path ending in .xml (written atomically)")
+    export.add_argument("--spp", type=int, default=64, help="samples per pixel (default 64; k*k for stratified, grid)")
+    export.add_argument("--integrator", default="path", choices=["path", "direct"], help="default: path")
+    export.add_argument("--max-depth", type=int, help="path length of the path integrator (default -1: unbounded)")
+    export.add_argument("--sampler", default="independent", choices=["independent", "stratified", "grid"],
+                        help="independent (default), stratified (k x k jittered) or grid (k x k cell centres; at "
+                        "--spp 1 the raster's pixel centres)")
+    export.add_argument("--size", type=parse_size, metavar="WxH", help="image size, overriding the scene's camera")
+
     bench = sub.add_parser("bench", help="time Z-buffer visibility, or whole frames, against OpenGL",
                            description="Benchmark Z-buffer visibility on workloads W1-W4 or, with --frame, whole "
                            "raster.render frames in each shading mode on the lit workloads W1-lit and W2-lit "
@@ -92,10 +108,33 @@ def main(argv=None) -> int:
     try:
         if args.command == "render":
             return _render(args)
+        if args.command == "export":
+            return _export(args)
         return _bench(args)
     except SceneError as exc:
         print(f"raster: error: {exc}", file=sys.stderr)
         return 2
+
+
+def _export(args) -> int:
+    """``raster export``: the scene as Mitsuba 3 XML; each gap a warning line on stderr."""
+    from .loader import load_scene
+    from .output.mitsuba import MitsubaGapWarning, write_mitsuba_xml
+
+    scene = load_scene(args.scene)
+    if args.size:
+        scene = scene.with_size(args.size)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", MitsubaGapWarning)
+        try:
+            path = write_mitsuba_xml(args.output, scene, spp=args.spp, integrator=args.integrator,
+                                     max_depth=args.max_depth, sampler=args.sampler)
+        except SceneError as exc:
+            raise SceneError(f"{args.scene}: {exc}") from None
+    for warning in caught:
+        print(f"raster: warning: {args.scene}: {warning.message}", file=sys.stderr)
+    print(f"{args.scene}: Mitsuba 3 scene, {len(scene.objects)} shapes, {len(caught)} gaps -> {path}")
+    return 0
 
 
 def _bench(args) -> int:

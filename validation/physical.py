@@ -83,8 +83,9 @@ from typing import NamedTuple
 import numpy as np
 
 from raster import Scene, SceneError, validate
-from raster.lights import AreaLight, DirectionalLight, PointLight, SpotLight
-from raster.lights.base import rgb
+from raster.lights import AreaLight, PointLight, SpotLight
+from raster.lights.base import emitter_list, rgb
+from raster.output.mitsuba import check_spp, energy_conserving, mesh_shape, sampler as sampler_dict
 
 #: Samples per pixel of each part (k*k); PARTS independent parts.
 SPP = 144
@@ -110,13 +111,6 @@ def lobe_normalisation(ns: float, specular: str) -> float:
     if specular == "phong":
         return (n + 2) / (2 * np.pi)
     return (n + 2) * (n + 4) / (8 * np.pi * (n + 2.0 ** (-n / 2)))
-
-
-def energy_conserving(kd, ks) -> tuple[np.ndarray, np.ndarray, float]:
-    """(k_d, k_s, s): the coefficients divided by ``s = max(1, max over RGB of k_d + k_s)``."""
-    kd, ks = np.asarray(kd, dtype=np.float64), np.asarray(ks, dtype=np.float64)
-    s = max(1.0, float(np.max(kd + ks)))
-    return kd / s, ks / s, s
 
 
 # ----------------------------------------------------------------------------- the BSDF
@@ -219,25 +213,18 @@ def light_twin(light) -> tuple[list[dict], list[str]]:
     """The physical twin of one light: (emitter dictionaries, what was replaced or left
     out, one line each). An area light's list holds one ``area`` emitter, given to the
     shape of its drawn surface."""
-    notes = []
-    if isinstance(light, (PointLight, SpotLight)) and not light.falloff.physical:
-        notes.append(f"attenuation {light.attenuation!r} has no physical twin: 1/d^2 instead")
-    if isinstance(light, PointLight):
-        return [{"type": "point", "position": light.position.tolist(), "intensity": rgb(np.pi * light.intensity)}], \
-            notes
-    if isinstance(light, SpotLight):
-        notes.insert(0, "Warn's spot as a point of radiant intensity pi I_0 cos^p inside its cone")
-        if light.flaps:
-            notes.append(f"flaps {sorted(light.flaps)} have no physical twin: left out")
-        return [{"type": "textbook_spot", "position": light.position.tolist(), "target": light.target.tolist(),
-                 "up": light.up.tolist(), "intensity": (np.pi * light.intensity).tolist(),
-                 "exponent": light.exponent, "cutoff": light.cutoff, "attenuation": "inverse-square"}], notes
-    if isinstance(light, (DirectionalLight, AreaLight)):
-        return [light.twin("physical")], notes
-    twin = light.twin("physical")
-    if twin is None:
-        return [], [f"{light.kind} light has no physical twin: left out"]
-    return ([twin] if isinstance(twin, dict) else list(twin)), [light.physical_gap()] if light.physical_gap() else []
+    if not isinstance(light, SpotLight):                 # Mitsuba's own emitter (point lights: 1/d^2)
+        twin, notes = light.builtin_twin()
+        if twin is None:
+            return [], [f"{light.kind} light has no physical twin: left out"]
+        return emitter_list(twin), notes
+    notes = ["Warn's spot as a point of radiant intensity pi I_0 cos^p inside its cone"]
+    if light.flaps:
+        notes.append(f"flaps {sorted(light.flaps)} have no physical twin: left out")
+    return [{"type": "textbook_spot", "position": light.position.tolist(), "target": light.target.tolist(),
+             "up": light.up.tolist(), "intensity": (np.pi * light.intensity).tolist(),
+             "exponent": light.exponent, "cutoff": light.cutoff, "attenuation": "inverse-square"}], \
+        notes + light.attenuation_notes()
 
 
 def material_twin(obj) -> tuple[dict, list[str]]:
@@ -279,7 +266,7 @@ def to_physical(scene: Scene, spp: int = SPP, max_depth: int = GLOBAL_DEPTH, sam
     """The Mitsuba scene dictionary of the physical reference (module docstring): ``path``
     of ``max_depth`` (2: direct light), ``spp`` samples per pixel of ``sampler``:
     ``"stratified"`` (k*k, jittered) or ``"independent"``."""
-    from .translate import _mesh, check_spp, light_key, to_mitsuba
+    from .translate import light_key, to_mitsuba
     from .variant import mitsuba
 
     if not isinstance(scene, Scene):
@@ -291,7 +278,7 @@ def to_physical(scene: Scene, spp: int = SPP, max_depth: int = GLOBAL_DEPTH, sam
     register(mi)
     result = to_mitsuba(scene, plugins="physical", spp=spp, lights=[])
     result.pop("ambient", None)
-    result["camera"]["sampler"] = {"type": sampler, "sample_count": spp}
+    result["camera"]["sampler"] = sampler_dict(sampler, spp)
     result["integrator"] = {"type": "path", "max_depth": max_depth}
     for i, light in enumerate(scene.lights):
         for j, emitter in enumerate(light_twin(light)[0]):
@@ -302,7 +289,7 @@ def to_physical(scene: Scene, spp: int = SPP, max_depth: int = GLOBAL_DEPTH, sam
         if obj.emits_for is not None:
             area = [e for e in light_twin(scene.lights[obj.emits_for])[0] if e["type"] == "area"]
             emitter = {**area[0], "id": light_key(obj.emits_for)} if area else None
-        result[obj.name] = _mesh(mi, obj, mi.load_dict(material_twin(obj)[0]), emitter)
+        result[obj.name] = mesh_shape(mi, obj, mi.load_dict(material_twin(obj)[0]), emitter)
     return result
 
 

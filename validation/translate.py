@@ -9,6 +9,8 @@
 * Camera: ``perspective`` with ``fov_axis = "x"``, the same look-at and near plane;
   ``hdrfilm`` with a ``box`` filter, RGB, float32; the ``stratified`` sampler without
   jitter, which samples the exact pixel centres at 1 spp and a k x k grid at k^2 spp.
+  Camera and shapes are those of :func:`raster.to_mitsuba` (the export of a scene to
+  Mitsuba's own plugins, :mod:`raster.output.mitsuba`), with its ``"grid"`` sampler.
 * Materials and lights, ``plugins="textbook"``: the ``textbook`` BSDF (two-sided for open
   meshes), ``textbook_point`` and ``textbook_spot`` emitters (any attenuation),
   ``directional`` emitters of irradiance ``I_l``. ``plugins="physical"``: ``diffuse`` of
@@ -42,11 +44,11 @@ from __future__ import annotations
 import numpy as np
 
 from raster import Scene, SceneError
-from raster.lights.base import rgb
+from raster.lights.base import emitter_list, rgb
+from raster.output.mitsuba import check_spp, mesh_shape, mitsuba_objects, sensor
 from raster.scene import is_transparent
 
 PLUGIN_SETS = ("textbook", "physical")
-FAR_CLIP = 1e7
 
 
 def light_key(i: int) -> str:
@@ -56,8 +58,7 @@ def light_key(i: int) -> str:
 
 def twin_emitters(light, plugins: str) -> list[dict]:
     """The emitter dictionaries of ``light.twin(plugins)``: none, one, or one per sample."""
-    twin = light.twin(plugins)
-    return [] if twin is None else [twin] if isinstance(twin, dict) else list(twin)
+    return emitter_list(light.twin(plugins))
 
 
 def light_emitters(scene: Scene, i: int, plugins: str) -> dict[str, dict]:
@@ -73,13 +74,6 @@ def physical_gaps(scene: Scene) -> dict[int, str]:
     """{light index: why} for the lights the physical plugins cannot reproduce (empty: none)."""
     gaps = {i: light.physical_gap() for i, light in enumerate(scene.lights)}
     return {i: f"light {i}: {gap}" for i, gap in gaps.items() if gap is not None}
-
-
-def check_spp(spp) -> int:
-    """A positive perfect square (the stratified sampler's k x k grid)."""
-    if isinstance(spp, bool) or not isinstance(spp, (int, np.integer)) or spp < 1 or int(np.sqrt(spp)) ** 2 != spp:
-        raise SceneError(f"spp: expected a perfect square k*k >= 1 (a k x k grid of samples), got {spp!r}")
-    return int(spp)
 
 
 def to_mitsuba(scene: Scene, plugins: str = "textbook", spp: int = 1, lights=None, transparency: bool = False) -> dict:
@@ -115,21 +109,9 @@ def to_mitsuba(scene: Scene, plugins: str = "textbook", spp: int = 1, lights=Non
         if not (isinstance(i, (int, np.integer)) and 0 <= i < len(scene.lights)):
             raise SceneError(f"to_mitsuba lights: expected indices 0..{len(scene.lights) - 1}, got {i!r}")
     mi = mitsuba()
-    cam = scene.camera
     result = {
         "type": "scene",
-        "camera": {
-            "type": "perspective",
-            "fov": cam.fov,
-            "fov_axis": "x",
-            "near_clip": cam.near,
-            "far_clip": FAR_CLIP,
-            "to_world": mi.ScalarTransform4f().look_at(origin=cam.eye.tolist(), target=cam.target.tolist(),
-                                                       up=cam.up.tolist()),
-            "film": {"type": "hdrfilm", "width": cam.width, "height": cam.height, "rfilter": {"type": "box"},
-                     "pixel_format": "rgb", "component_format": "float32"},
-            "sampler": {"type": "stratified", "sample_count": spp, "jitter": False},
-        },
+        "camera": mitsuba_objects(mi, sensor(scene.camera, spp, "grid")),
         "integrator": {"type": "direct", "emitter_samples": 1, "bsdf_samples": 0},
     }
     emitters, carried = {}, {}
@@ -150,7 +132,7 @@ def to_mitsuba(scene: Scene, plugins: str = "textbook", spp: int = 1, lights=Non
         if transparency and obj.material.kt > 0 and not obj.two_sided:
             shapes = _one_layer(mi, obj, bsdf, towards[tri.object == k])
         else:
-            shapes = {obj.name: _mesh(mi, obj, bsdf, carried.get(k))}
+            shapes = {obj.name: mesh_shape(mi, obj, bsdf, carried.get(k))}
         for key, shape in shapes.items():
             if key in reserved or key in result:
                 raise SceneError(f"to_mitsuba: object name {key!r} is reserved in the Mitsuba scene dictionary")
@@ -185,29 +167,5 @@ def _one_layer(mi, obj, bsdf, entry) -> dict:
     mesh, a = obj.mesh, obj.material.absorption
     interior = mi.load_dict({"type": "homogeneous", "sigma_t": a, "albedo": 0.0}) if a > 0 else None
     parts = {obj.name: (entry, bsdf), f"{obj.name} exit": (~entry, mi.load_dict({"type": "null"}))}
-    return {key: _mesh(mi, obj, part_bsdf, faces=mesh.faces[faces], name=key, interior=interior)
+    return {key: mesh_shape(mi, obj, part_bsdf, faces=mesh.faces[faces], name=key, interior=interior)
             for key, (faces, part_bsdf) in parts.items() if faces.any()}
-
-
-def _mesh(mi, obj, bsdf, emitter=None, faces=None, name=None, interior=None):
-    """``obj``'s mesh (or its ``faces``) as a Mitsuba shape of id ``name`` (default the
-    object's name), with ``bsdf``, an area ``emitter`` and an ``interior`` medium if given."""
-    mesh = obj.mesh
-    faces = mesh.faces if faces is None else faces
-    name = obj.name if name is None else name
-    smooth = not mesh.is_faceted
-    props = mi.Properties()
-    props.set_id(name)
-    props["bsdf"] = bsdf
-    if emitter is not None:
-        props["emitter"] = mi.load_dict(emitter)
-    if interior is not None:
-        props["interior"] = interior
-    shape = mi.Mesh(name, len(mesh.vertices), len(faces), props=props, has_vertex_normals=smooth)
-    params = mi.traverse(shape)
-    params["vertex_positions"] = np.ravel(mesh.vertices).astype(np.float32)
-    params["faces"] = np.ravel(faces).astype(np.uint32)
-    if smooth:
-        params["vertex_normals"] = np.ravel(mesh.vertex_normals).astype(np.float32)
-    params.update()
-    return shape

@@ -103,6 +103,13 @@ class Light:
         """
         raise NotImplementedError
 
+    def builtin_twin(self) -> tuple[dict | list[dict] | None, list[str]]:
+        """The closest emitter(s) among Mitsuba's own plugins, for a scene exported to
+        Mitsuba (:func:`raster.to_mitsuba`), and what they change, one line each (empty:
+        nothing). The default is the physical twin, taken as exact (None: no counterpart).
+        Lights whose model has no exact physical twin override it."""
+        return self.twin("physical"), []
+
     def physical_gap(self) -> str | None:
         """Why Mitsuba's own emitter (``twin("physical")``) does not reproduce this light
         exactly, or None when it does."""
@@ -122,6 +129,26 @@ class Light:
 
 def _plain(value):
     return value.tolist() if isinstance(value, np.ndarray) else value
+
+
+@dataclass(frozen=True)
+class LookAt:
+    """A ``to_world`` transform in plain numbers: Mitsuba's ``look_at(origin, target, up)``
+    (XML ``<lookat>``), made a Mitsuba transform only where a Mitsuba scene is built."""
+
+    origin: tuple
+    target: tuple
+    up: tuple
+
+    @classmethod
+    def of(cls, origin, target, up) -> "LookAt":
+        return cls(*(tuple(float(c) for c in v) for v in (origin, target, up)))
+
+
+def emitter_list(twin) -> list[dict]:
+    """A light's twin (:meth:`Light.twin`, :meth:`Light.builtin_twin`) as a list of emitter
+    dictionaries: none, one, or one per sample."""
+    return [] if twin is None else [twin] if isinstance(twin, dict) else list(twin)
 
 
 def rgb(value) -> dict:

@@ -33,11 +33,14 @@ class PointLight(Attenuated, Light):
 
     def twin(self, plugins):
         if plugins == "physical":
-            if not self.falloff.physical:
-                return None
-            return {"type": "point", "position": self.position.tolist(), "intensity": rgb(np.pi * self.intensity)}
+            return self.builtin_twin()[0] if self.falloff.physical else None
         return {"type": "textbook_point", "position": self.position.tolist(), "intensity": self.intensity.tolist(),
                 **self.falloff.twin()}
+
+    def builtin_twin(self):
+        """Mitsuba's ``point`` of intensity ``pi I_l`` (1/d^2 whatever the attenuation)."""
+        return ({"type": "point", "position": self.position.tolist(), "intensity": rgb(np.pi * self.intensity)},
+                self.attenuation_notes())
 
     def physical_gap(self):
         if self.falloff.physical:

@@ -29,7 +29,7 @@ from ..arrays import apply
 from ..camera import MAX_FOV
 from ..errors import SceneError
 from .attenuation import Attenuated, Attenuation
-from .base import Light, LightSamples
+from .base import Light, LightSamples, LookAt, rgb
 from .point import radial_samples
 
 AXES = ("x", "y", "z")
@@ -93,6 +93,21 @@ class SpotLight(Attenuated, Light):
                 "up": self.up.tolist(), "intensity": self.intensity.tolist(), "exponent": self.exponent,
                 "cutoff": self.cutoff, **bounds, **self.falloff.twin()}
 
+    def builtin_twin(self):
+        """Mitsuba's ``spot`` (full intensity to ``beam_width``, a linear ramp to 0 at
+        ``cutoff_angle``) of intensity ``pi I_0`` on the axis, in the light's frame, with
+        the ramp of :func:`warn_as_ramp`; 1/d^2 and no flaps."""
+        beam, cutoff = warn_as_ramp(self.exponent, self.cutoff)
+        emitter = {"type": "spot", "intensity": rgb(np.pi * self.intensity), "cutoff_angle": cutoff,
+                   "beam_width": beam, "to_world": LookAt.of(self.position, self.target, self.up)}
+        notes = []
+        if self.exponent > 0:
+            notes.append(f"Warn's cos^{self.exponent:g} falloff (cutoff {self.cutoff:g} deg) as Mitsuba's linear "
+                         f"ramp of the same peak intensity and power: full to {beam:.4g} deg, 0 at {cutoff:.4g} deg")
+        if self.flaps:
+            notes.append(f"flaps {sorted(self.flaps)} have no built-in counterpart: left out (the whole cone is lit)")
+        return emitter, notes + self.attenuation_notes()
+
     def physical_gap(self):
         return ("Warn's spotlight has no physical twin: Mitsuba's spot ramps linearly from the beam width "
                 "to the cutoff angle instead of falling off as cos^p, and has no flaps")
@@ -111,6 +126,39 @@ class SpotLight(Attenuated, Light):
     def _fields(self):
         return {"position": self.position, "target": self.target, "up": self.up, "intensity": self.intensity,
                 "exponent": self.exponent, "cutoff": self.cutoff, "flaps": self.flaps, "attenuation": self.attenuation}
+
+
+def warn_as_ramp(exponent: float, cutoff: float) -> tuple[float, float]:
+    """(beam_width, cutoff_angle) in degrees of Mitsuba's linear spot ramp (1 up to the beam
+    width, falling linearly in the angle to 0 at the cutoff) that emits the power of
+    Warn's ``cos^p`` inside ``cutoff`` for the same peak intensity.
+
+    Per unit intensity, Warn's cone emits ``2 pi (1 - cos^(p+1) c) / (p + 1)`` and the ramp
+    ``2 pi (1 - (sin c - sin b) / (c - b))`` (``2 pi (1 - cos c)`` at ``b = c``, so ``p = 0``
+    is the hard cone itself). The ramp keeps Warn's cutoff and takes the beam width that
+    matches; a beam so narrow that even ``b = 0`` emits more narrows the cutoff instead,
+    with ``b = 0``. Solved by bisection (the ramp's power grows with ``b`` and ``c``).
+    """
+    if exponent == 0:
+        return float(cutoff), float(cutoff)
+    c = np.radians(cutoff)
+    target = -np.expm1((exponent + 1) * np.log(np.cos(c))) / (exponent + 1)
+
+    def power(b, c):                  # 1 - (sin c - sin b) / (c - b), without the cancellation near b = c
+        return 1 - np.cos((c + b) / 2) * np.sinc((c - b) / (2 * np.pi))
+
+    if power(0.0, c) > target:        # narrow the cone with b = 0
+        return 0.0, float(np.degrees(_bisect(lambda x: power(0.0, x), target, c)))
+    return float(np.degrees(_bisect(lambda x: power(x, c), target, c))), float(cutoff)
+
+
+def _bisect(f, target: float, high: float) -> float:
+    """The x in [0, high] where the increasing function f reaches ``target``."""
+    low = 0.0
+    for _ in range(100):
+        middle = (low + high) / 2
+        low, high = (middle, high) if f(middle) < target else (low, middle)
+    return (low + high) / 2
 
 
 def _flaps(value) -> dict:
