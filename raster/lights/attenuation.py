@@ -84,4 +84,6 @@ class Attenuated:
     def attenuation_notes(self) -> list[str]:
         """What a physical twin (Mitsuba's 1/d^2 emitters) changes of the attenuation: one
         line, or none for the inverse-square law."""
-        return [] if self.falloff.physical else [f"attenuation {self.attenuation!r} has no physical twin: 1/d^2 instead"]
+        if self.falloff.physical:
+            return []
+        return [f"attenuation {self.attenuation!r} has no physical twin: 1/d^2 instead"]
