@@ -63,9 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
     export = sub.add_parser("export", help="write a scene as a Mitsuba 3 XML scene (Mitsuba's own plugins)",
                             description="Write a TOML scene file as a Mitsuba 3 XML scene of Mitsuba's own plugins, "
                             "its meshes as PLY files in a folder beside it (scene.xml: scene_meshes/; "
-                            "raster.write_mitsuba_xml; the mapping: docs/scenes.md). What has no built-in counterpart is printed as a warning and written "
-                            "at the top of the file. Load it with mi.load_file(OUT, optimize=False) to keep one "
-                            "shape per object, named as the object.")
+                            "raster.write_mitsuba_xml; the mapping: docs/scenes.md). What has no built-in "
+                            "counterpart is printed as a warning and written at the top of the file. Load it with "
+                            "mi.load_file(OUT, optimize=False) to keep one shape per object, named as the object.")
     export.add_argument("scene", help="scene file (TOML)")
     export.add_argument("-o", "--output", required=True, help="output path ending in .xml (written atomically)")
     export.add_argument("--spp", type=int, default=64, help="samples per pixel (default 64; k*k for stratified, grid)")
