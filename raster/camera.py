@@ -91,7 +91,10 @@ class Camera:
         """The distance from the eye of the plane that camera-space triangles ``points``
         (T, 3, 3) are clipped at: ``near``, or, when larger, ``NEAR_FLOOR`` times the largest
         camera-space coordinate of the triangles that cross it."""
-        cut = points[..., 2].min(axis=1, initial=np.inf) < self.near
+        z = points[..., 2]
+        if z.size == 0 or z.min() >= self.near:
+            return self.near
+        cut = z.min(axis=1) < self.near
         return max(self.near, NEAR_FLOOR * float(np.abs(points[cut]).max(initial=0.0)))
 
     def to_camera(self, points) -> np.ndarray:

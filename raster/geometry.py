@@ -53,6 +53,13 @@ class SourceTriangles:
         """``normals`` as float32, for shading."""
         return self.normals.astype(np.float32)
 
+    @cached_property
+    def facing(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What back-face detection reads, made once: the first vertices (3, G) and ``cross``
+        (3, G) with each component stored apart, and (G,) bool: the face has an area vector."""
+        return (np.ascontiguousarray(self.world[:, 0].T), np.ascontiguousarray(self.cross.T),
+                np.any(self.cross != 0, axis=1))
+
     @classmethod
     def of(cls, scene: Scene) -> "SourceTriangles":
         parts = {k: [] for k in ("world", "normals", "face_normal", "object", "face", "polygon", "two_sided", "flat",
@@ -214,9 +221,12 @@ def prepare(scene: Scene, camera: Camera | None = None, cull_backfaces: bool = T
     cam = scene.camera if camera is None else camera
     tri = scene.triangles
     # Back-face detection: V from the eye to the polygon; V . N > 0 means a back face.
-    v_dot_n = np.einsum("ij,ij->i", tri.world[:, 0] - cam.eye, tri.cross)
+    first, cross, has_area = tri.facing
+    v_dot_n = (first[0] - cam.eye[0]) * cross[0]
+    v_dot_n += (first[1] - cam.eye[1]) * cross[1]
+    v_dot_n += (first[2] - cam.eye[2]) * cross[2]
     backfacing = v_dot_n > 0
-    keep = np.any(tri.cross != 0, axis=1) & (v_dot_n != 0)
+    keep = has_area & (v_dot_n != 0)
     if objects is not None:
         keep &= np.asarray(objects, dtype=bool)[tri.object]
     if cull_backfaces:
