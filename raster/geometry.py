@@ -133,9 +133,9 @@ class Geometry:
 
     @cached_property
     def edge_planes(self) -> np.ndarray:
-        """Per image-space triangle (T, 3, 3): row k holds the coefficients (c0, c1, c2) of
-        ``l_k / z_k``, the screen-space barycentric of vertex k over its camera z, as
-        ``c0 x + c1 y + c2`` at image point (x, y).
+        """(3 k, 3 c, T): coefficient c of ``l_k / z_k``, the screen-space barycentric of
+        vertex k over its camera z, as ``c0 x + c1 y + c2`` at image point (x, y), each row
+        contiguous over the image-space triangles.
 
         Screen-space barycentrics ``l_k`` are linear in (x, y), ``l_k / z_k`` too, and so are
         their sums with the clipped vertices' barycentrics ``bary``: everything a fragment
@@ -145,23 +145,28 @@ class Geometry:
         smallest values), moved into the image; then carried to the image origin, which
         costs nothing in float64 since every value asked for lies in the image.
         """
-        x, y, inv_z = self.xy[..., 0], self.xy[..., 1], 1.0 / self.depth
+        x, y = np.ascontiguousarray(self.xy[..., 0].T), np.ascontiguousarray(self.xy[..., 1].T)   # (3, T)
+        inv_z = 1.0 / self.depth.T
         w, h = self.view.size
-        outside = ((x < -w) | (x > 2 * w) | (y < -h) | (y > 2 * h)).any(axis=1)
-        anchor = np.where(outside, np.argmax(self.depth, axis=1), 0)[:, None]
-        ax = np.clip(np.take_along_axis(x, anchor, axis=1), 0, w)       # (T, 1)
-        ay = np.clip(np.take_along_axis(y, anchor, axis=1), 0, h)
+        outside = ((x < -w) | (x > 2 * w) | (y < -h) | (y > 2 * h)).any(axis=0)
+        if outside.any():
+            anchor = np.where(outside, np.argmax(self.depth, axis=1), 0)[None]
+            ax, ay = np.take_along_axis(x, anchor, axis=0)[0], np.take_along_axis(y, anchor, axis=0)[0]
+        else:
+            ax, ay = x[0], y[0]
+        ax, ay = np.clip(ax, 0, w), np.clip(ay, 0, h)
+        dx, dy = x - ax, y - ay
         # Edge function of the side (i, j) opposite vertex k: l_k = (y_i - y_j) x + (x_j - x_i) y + ...
         i, j = [1, 2, 0], [2, 0, 1]
-        at_anchor = (x[:, i] - ax) * (y[:, j] - ay) - (x[:, j] - ax) * (y[:, i] - ay)
-        twice_area = at_anchor.sum(axis=1)
-        scale = inv_z / np.where(twice_area == 0, 1.0, twice_area)[:, None]
-        per_vertex = np.empty(x.shape + (3,))
-        np.multiply(y[:, i] - y[:, j], scale, out=per_vertex[..., 0])
-        np.multiply(x[:, j] - x[:, i], scale, out=per_vertex[..., 1])
-        np.multiply(at_anchor, scale, out=per_vertex[..., 2])
-        per_vertex[..., 2] -= per_vertex[..., 0] * ax + per_vertex[..., 1] * ay
-        return per_vertex
+        at_anchor = dx[i] * dy[j] - dx[j] * dy[i]
+        twice_area = at_anchor.sum(axis=0)
+        scale = inv_z / np.where(twice_area == 0, 1.0, twice_area)
+        planes = np.empty((3, 3, len(ax)))
+        np.multiply(y[i] - y[j], scale, out=planes[:, 0])
+        np.multiply(x[j] - x[i], scale, out=planes[:, 1])
+        np.multiply(at_anchor, scale, out=planes[:, 2])
+        planes[:, 2] -= planes[:, 0] * ax + planes[:, 1] * ay
+        return planes
 
     @cached_property
     def planes(self) -> "Planes":
@@ -171,40 +176,43 @@ class Geometry:
 
 class Planes:
     """Linear functions of the image point per image-space triangle, float64, each table
-    made on first use: a value at image point (x, y) is ``c0 x + c1 y + c2``. (Float64, because across a triangle that reaches from the near plane to far
-    away 1 / z varies a thousandfold, and so would float32's rounding of it.)
+    made on first use: a value at image point (x, y) is ``c0 x + c1 y + c2``. (Float64,
+    because across a triangle that reaches from the near plane to far away 1 / z varies a
+    thousandfold, and so would float32's rounding of it.)
 
-    Each table has one contiguous row per coefficient, over the triangles: inv_z (3, T): 1 / camera z; bary (9, T): the numerators of the three barycentrics in the
-    source triangle (three coefficients each; divided by 1 / z they are the perspective-
-    correct barycentrics); normal (9, T): the numerator of the interpolated vertex normal
-    (x, y, z), turned towards the eye on two-sided faces seen from behind. ``bary33``
-    (T, 3, 3) is the barycentrics' table by triangle, row j for barycentric j.
+    A table of m functions is (3 m, T): rows 3 f, 3 f + 1, 3 f + 2 hold function f's c0, c1,
+    c2, each contiguous over the triangles. inv_z (3, T): 1 / camera z; bary (9, T): the
+    numerators of the three barycentrics in the source triangle (divided by 1 / z they are
+    the perspective-correct barycentrics); normal (9, T): the numerator of the interpolated
+    vertex normal (x, y, z), turned towards the eye on two-sided faces seen from behind;
+    :meth:`interpolating` makes the table of any values given at the source triangles' corners.
     """
 
     def __init__(self, geometry: Geometry):
         self.geometry = geometry
 
-    @staticmethod
-    def columns(table) -> np.ndarray:
-        """A (T, k, 3) table of k linear functions per triangle as (3 k, T) coefficient rows."""
-        return np.ascontiguousarray(table.reshape(len(table), -1).T)
-
     @cached_property
     def inv_z(self) -> np.ndarray:
-        return self.columns(self.geometry.edge_planes.sum(axis=1))       # the l_k sum to 1
+        return self.geometry.edge_planes.sum(axis=0)       # the l_k sum to 1
 
     @cached_property
-    def bary33(self) -> np.ndarray:
-        """(T, 3, 3) numerator coefficients of the source triangle's barycentrics (clipped
-        triangles' vertices carry barycentrics of their own)."""
+    def _bary(self) -> np.ndarray:
+        """(3 j, 3 c, T) the barycentrics' numerators (clipped triangles' vertices carry
+        barycentrics of their own)."""
         g = self.geometry
         if g.clipped == 0:                      # every vertex is its source triangle's own
             return g.edge_planes
-        return np.matmul(np.swapaxes(g.bary, 1, 2), g.edge_planes)
+        return _combine(g.bary, g.edge_planes)
 
     @cached_property
     def bary(self) -> np.ndarray:
-        return self.columns(self.bary33)
+        return self._bary.reshape(9, -1)
+
+    def interpolating(self, values) -> np.ndarray:
+        """(3 m, T) the functions whose values over 1 / z blend ``values`` (T, 3 corners, m),
+        given at each image-space triangle's source corners, by the perspective-correct
+        barycentrics."""
+        return _combine(values, self._bary).reshape(-1, self._bary.shape[-1])
 
     @cached_property
     def normal(self) -> np.ndarray:
@@ -212,7 +220,18 @@ class Planes:
         g = self.geometry
         normals = np.take(g.triangles.normals, g.source, axis=0)
         normals[g.backfacing[g.source]] *= -1
-        return self.columns(np.matmul(np.swapaxes(normals, 1, 2), self.bary33))
+        return self.interpolating(normals)
+
+
+def _combine(weights, planes) -> np.ndarray:
+    """(m, 3, T): ``sum_k weights[:, k, f] planes[k]`` for weights (T, 3, m) and planes (3, 3, T)."""
+    weights = np.ascontiguousarray(weights.transpose(2, 1, 0))          # (m, 3, T)
+    out = np.empty((len(weights),) + planes.shape[1:])
+    for f, w in enumerate(weights):
+        np.multiply(planes[0], w[0], out=out[f])
+        out[f] += planes[1] * w[1]
+        out[f] += planes[2] * w[2]
+    return out
 
 
 def prepare(scene: Scene, camera: Camera | None = None, cull_backfaces: bool = True, objects=None) -> Geometry:

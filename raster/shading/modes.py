@@ -139,8 +139,7 @@ class Gouraud(_Mode):
         """(3, n) the channels of ``corners`` (T, 3 corners, 3 channels) interpolated at the points."""
         if key not in self._planes:
             # per image-space triangle the three linear functions whose values over 1/z they are
-            planes = self.frame.geometry.planes
-            self._planes[key] = planes.columns(np.matmul(np.swapaxes(corners, 1, 2), planes.bary33))
+            self._planes[key] = self.frame.geometry.planes.interpolating(corners)
         rgb = evaluate(self._planes[key], pts.triangle, pts.x, pts.y)
         rgb *= pts.camera_z64
         return rgb.astype(np.float32)
