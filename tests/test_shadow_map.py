@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 import raster
+import raster.shadows.map as map_module
 from raster.geometry import prepare
 from raster.hsr import get as get_method
 from raster.lights import LightSamples, PointLight
@@ -258,7 +259,8 @@ def test_the_orthographic_map_stores_the_planes_exact_depth():
     geometry = prepare(scene)
     shadows = ShadowMap(scene, geometry, get_method("zbuffer").visible(scene, geometry), map_resolution=64)
     view = shadows._view(0, light.direction, at_infinity=True)
-    depth = view.depth
+    every = np.indices((view.depth.height, view.depth.width)).reshape(2, -1)
+    depth = view.depth.depth_at(*every).reshape(view.depth.height, view.depth.width)
     rows, cols = np.nonzero(np.isfinite(depth))
     assert len(rows) > 0.3 * depth.size
     # World points on the light's rays through the texel centres, at depth 0 along the light.
@@ -362,11 +364,25 @@ def test_transparent_occluders_cast_opaque_shadows_with_a_warning():
     assert _render(scene).stats["shadow_map_transparent"] == 0
 
 
-def test_the_maps_drawn_are_counted():
+def test_the_maps_drawn_are_counted_and_only_their_windows_drawn():
     img = _render(_scene("shadow_box"))
-    # The visible points lie in 3 faces of the light's cube (-y, -z, -x), of 1024 x 1024 texels.
+    # The visible points lie in 3 faces of the light's cube (-y, -z, -x), of 1024 x 1024 texels,
+    # and reach part of each.
+    print("texels drawn:", img.stats["shadow_map_texels"], "of", 3 * 1024 ** 2)
     assert img.stats["shadow_maps"] == 3
-    assert img.stats["shadow_map_texels"] == 3 * 1024 ** 2
+    assert 0.05 * 3 * 1024 ** 2 < img.stats["shadow_map_texels"] < 0.8 * 3 * 1024 ** 2
+
+
+@pytest.mark.parametrize("name, options", [("shadow_box", {}), ("contact", {"map_filter": 3}),
+                                           ("spotlight", {"map_resolution": 256})])
+def test_a_window_gives_the_same_shadows_as_the_whole_map(monkeypatch, name, options):
+    scene = _scene(name)
+    windowed = raster.render(scene, shadows="map", **options)
+    whole = lambda self, u, v, depth, texel, valid: (0, 0, self.camera.width, self.camera.height)
+    monkeypatch.setattr(map_module._Perspective, "_reach", whole)
+    full = raster.render(scene, shadows="map", **options)
+    assert full.stats["shadow_map_texels"] > windowed.stats["shadow_map_texels"]
+    assert np.array_equal(windowed.shadow, full.shadow)
 
 
 @pytest.mark.parametrize("options, message", [

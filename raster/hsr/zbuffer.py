@@ -104,11 +104,11 @@ def resolve_depth(xy, depth, width, height) -> tuple[np.ndarray, np.ndarray]:
     return _drawn(xy, depth, width, height).decode()
 
 
-def depth_buffer(xy, depth, width, height) -> np.ndarray:
-    """Z-buffer visibility's depth buffer alone: (H, W) float64 camera z as :func:`resolve_depth`
-    gives it, inf where no triangle is seen (what a shadow map keeps)."""
+def depth_keys(xy, depth, width, height) -> "KeyBuffer":
+    """Z-buffer visibility's depth buffer alone, kept as keys (what a shadow map keeps): look
+    depths up with :meth:`KeyBuffer.depth_at`, which decodes only the pixels asked for."""
     _check(xy, depth, width, height)
-    return _drawn(xy, depth, width, height).depth()
+    return _drawn(xy, depth, width, height)
 
 
 def _check(xy, depth, width, height):
@@ -163,16 +163,11 @@ class KeyBuffer:
         triangle = triangle.reshape(keys.shape)
         return (triangle, keys.view(np.float64)) if depth else triangle
 
-    def depth(self) -> np.ndarray:
-        """(H, W) float64 camera z of each pixel's key (rounded down as in :func:`resolve_depth`),
-        inf where nothing was drawn: the depth buffer alone, without the triangle ids."""
-        keys = self.keys[:self.height, :self.width]
-        index_bits, shift = self.layout
-        z = keys >> np.uint64(index_bits)
-        z <<= shift
-        z = z.view(np.float64)
-        z[keys == EMPTY] = np.inf                           # a masked set: faster than copyto
-        return z
+    def depth_at(self, rows, columns) -> np.ndarray:
+        """(n,) float64 camera z of the keys at pixels (``rows``, ``columns``) (n,) int, in the
+        image (rounded down as in :func:`resolve_depth`), inf where nothing was drawn."""
+        keys = self.keys[rows, columns]
+        return depthkey.depth_in_place(keys, self.layout, keys == EMPTY)
 
     def covered(self) -> tuple[np.ndarray, np.ndarray]:
         """The pixels (row * width + column, ascending) where a fragment was kept, and their

@@ -3,7 +3,7 @@
 The notes find shadows by repeating the hidden-surface calculation with the light source
 as the viewpoint: the surfaces it sees are lit, the ones hidden from it are in shadow.
 Here that calculation is the project's own Z-buffer
-(:func:`raster.hsr.zbuffer.depth_buffer`) on the triangles of the same object-space
+(:func:`raster.hsr.zbuffer.depth_keys`) on the triangles of the same object-space
 stage as the camera's (:func:`raster.geometry.prepare`, back faces, near-plane clipping,
 projection), kept as a depth map: the depth of the nearest surface at every texel
 centre. A visible point is in shadow when it lies farther from the light than the map's
@@ -18,6 +18,9 @@ Views, for each light sample (``LightSamples.origin``; the light is never asked 
   (``k`` the filter's width) lie beyond its 90 degrees, so a point is looked up in the
   face of its dominant axis and all its taps lie in that face: a seam needs no
   neighbouring face. A face is drawn when a point first needs it;
+* of a perspective map (a cube face, a spotlight's frustum) only the window is drawn that
+  the taps of the render's visible points reach (texel for texel what the whole map holds
+  there), widened should another point ask;
 * a sample at infinity (origin None): an orthographic map along the light's direction,
   fitted to the triangles the camera sees (an occluder of a visible point projects
   inside their extent). The Z-buffer interpolates ``1/z`` linearly over the image,
@@ -28,8 +31,9 @@ Views, for each light sample (``LightSamples.origin``; the light is never asked 
   and the map keeps ``d = D - 1/z'``. Its triangles get the same back-face rule, with the
   light's direction for ``V``, and need no near plane.
 
-Depths are float64 throughout; the Z-buffer's keys round them by less than 1e-10 relative
-for up to a million triangles, far below a bias of a texel.
+Stored depths are float64; the Z-buffer's keys round them by less than 1e-10 relative
+for up to a million triangles, and the points are projected in their own float type
+(float32 in shading: 6e-8 relative), both far below a bias of a texel.
 
 Which surfaces occlude: every object, through the same preparation as for the camera,
 closed meshes one-sided (the light sees their front faces) and open surfaces two-sided.
@@ -72,6 +76,7 @@ map (beyond a frustum) or nearer the light than its near plane are not blocked.
 from __future__ import annotations
 
 import warnings
+from functools import cached_property
 
 import numpy as np
 
@@ -79,7 +84,8 @@ from .. import validate
 from ..arrays import apply
 from ..camera import Camera
 from ..geometry import prepare
-from ..hsr.zbuffer import depth_buffer
+from ..hsr.zbuffer import depth_keys
+from ..surface import blocks
 
 #: The largest tan(theta) of the slope term (theta about 84 degrees); points whose geometric
 #: normal faces away from the light get it too.
@@ -136,12 +142,20 @@ class ShadowMap:
             warnings.warn(f"transparent materials (k_t > 0) of {listed} occlude as opaque ones",
                           TransparentOccluderWarning, stacklevel=3)
 
+    @cached_property
+    def all_points(self) -> np.ndarray:
+        """(n, 3) float32 every point a map may be asked about: the fragments' sample points
+        and the pixel centres', as the shading stage computes them (the maps' windows)."""
+        sets = [self.fragments] + ([self.fragments.centres] if self.fragments.centres is not self.fragments else [])
+        return np.concatenate([pts.position for f in sets for _, pts in blocks(self.geometry, f)] or
+                              [np.empty((0, 3), dtype=np.float32)])
+
     @property
     def stats(self) -> dict:
         """Maps drawn, their texels, the taps the bias decided and the transparent objects
         that occluded as opaque."""
-        drawn = [m for m in self._maps if m.drawn is not None]
-        return {"shadow_maps": len(drawn), "shadow_map_texels": sum(m.drawn.size for m in drawn),
+        drawn = [m.drawn for m in self._maps if m.drawn is not None]
+        return {"shadow_maps": len(drawn), "shadow_map_texels": sum(d.width * d.height for d in drawn),
                 "shadow_map_biased": self.biased_taps, "shadow_map_transparent": self.transparent}
 
     def blocked(self, light_index, samples, points, normal):
@@ -179,7 +193,8 @@ class ShadowMap:
                 view = _Orthographic(self, where, objects)
             elif frustum is not None:
                 forward = np.asarray(frustum["target"], dtype=np.float64) - np.asarray(frustum["eye"], dtype=np.float64)
-                view = _Perspective(self, self._camera(where, forward, frustum["up"], frustum["fov"]), objects)
+                view = _Perspective(self, self._camera(where, forward, frustum["up"], frustum["fov"]), objects,
+                                    self.all_points)
             else:
                 view = _Cube(self, where, objects)
             self._views[key] = view
@@ -192,11 +207,10 @@ class ShadowMap:
         return Camera(eye, eye + forward, up, widened, (res, res), near=NEAR * self.diagonal)
 
     def _test(self, depth_map, u, v, depth, bias, valid):
-        """Blocked fraction (n,) of k x k taps around image points (u, v) (finite) of a depth map,
-        for points at ``depth`` with ``bias`` (world units), where ``valid``."""
+        """Blocked fraction (n,) of k x k taps around image points (u, v) (finite) of a depth map
+        (``depth_at(rows, columns)``), for points at ``depth`` with ``bias`` (world units), where ``valid``."""
         k = self.filter
-        height, width = depth_map.shape
-        flat = depth_map.reshape(-1)
+        height, width = depth_map.height, depth_map.width
         x0 = np.floor(u - (k - 1) / 2).astype(np.int64)
         y0 = np.floor(v - (k - 1) / 2).astype(np.int64)
         limit = depth - bias
@@ -207,14 +221,15 @@ class ShadowMap:
             for dx in range(k):
                 x = x0 + dx
                 inside = rows_in & (x >= 0) & (x < width)
-                stored = flat[np.where(inside, y * width + x, 0)]
+                stored = depth_map.depth_at(np.where(inside, y, 0), np.where(inside, x, 0))
                 count += inside & (stored < limit)
                 self.biased_taps += int(np.count_nonzero(inside & (stored < depth) & (stored >= limit)))
         return count / (k * k)
 
 
 class _DepthMap:
-    """One depth map: ``project`` puts points in it, ``depth`` (H, W) float64 is drawn on first use."""
+    """One depth map: ``project`` puts points in it; ``depth`` (its ``depth_at(rows, columns)``
+    gives float64 depths, inf where none) is drawn on first use."""
 
     def __init__(self, owner):
         self.owner, self.drawn = owner, None
@@ -233,27 +248,86 @@ class _DepthMap:
 
 
 class _Perspective(_DepthMap):
-    """A perspective map: camera z of the nearest surface at each texel centre, inf where none."""
+    """A perspective map: camera z of the nearest surface at each texel centre, inf where none.
 
-    def __init__(self, owner, camera, objects):
+    Only a window of it is drawn: the texels that the taps of ``hint`` points (n, 3) reach
+    (all the points that may ask, so that it is drawn once), widened and drawn again should
+    a point outside ask. The Z-buffer draws the window as the whole map would be drawn,
+    texel for texel (its triangles shifted by whole texels)."""
+
+    def __init__(self, owner, camera, objects, hint=None):
         super().__init__(owner)
         self.camera, self.objects = camera, objects
+        self.window = None                  # (x0, y0, x1, y1) texels drawn, x1 and y1 excluded
+        self.hint = None if hint is None or len(hint) == 0 else self._reach(*self.project(hint))
+
+    @property
+    def depth(self):
+        return self.drawn
+
+    def blocked(self, points, texels):
+        u, v, depth, texel, valid = self.project(points)
+        need = self._reach(u, v, depth, texel, valid)
+        if need is None:
+            return np.zeros(len(points))
+        if self.window is None or not _inside(need, self.window):
+            self.window = _union(need, self.hint, self.window)
+            self.drawn = self.draw()
+        x0, y0 = self.window[:2]
+        return self.owner._test(self.drawn, u - x0, v - y0, depth, texel * texels, valid)
+
+    def _reach(self, u, v, depth, texel, valid):
+        """The texels (x0, y0, x1, y1) that the filter's taps around the valid (u, v) reach, in
+        the map; None where none does."""
+        k, res = self.owner.filter, self.camera.width
+        u, v = u[valid], v[valid]
+        if len(u) == 0:
+            return None
+        low = np.floor(np.array([u.min(), v.min()]) - (k - 1) / 2)
+        high = np.floor(np.array([u.max(), v.max()]) - (k - 1) / 2) + k
+        x0, y0 = np.clip(low, 0, res).astype(int)
+        x1, y1 = np.clip(high, 0, res).astype(int)
+        return None if x0 >= x1 or y0 >= y1 else (x0, y0, x1, y1)
 
     def draw(self):
-        cam = self.camera
+        cam, (x0, y0, x1, y1) = self.camera, self.window
         geometry = prepare(self.owner.scene, cam, objects=self.objects)
-        if len(geometry) == 0:
-            return np.full((cam.height, cam.width), np.inf)
-        return depth_buffer(geometry.xy, geometry.depth, cam.width, cam.height)
+        x, y = geometry.xy[..., 0], geometry.xy[..., 1]
+        # the triangles whose bounds reach the window (the others cover none of its texel centres)
+        near = (x.max(axis=1) > x0) & (x.min(axis=1) < x1) & (y.max(axis=1) > y0) & (y.min(axis=1) < y1)
+        xy = geometry.xy[near] - (x0, y0)
+        return depth_keys(xy, geometry.depth[near], x1 - x0, y1 - y0)
 
     def project(self, points):
-        cam = self.camera
-        c = cam.to_camera(points)
-        z = c[:, 2].copy()
+        """Map coordinates (u, v), camera z, the texel size there (world units) and whether the
+        point lies beyond the near plane, for points (n, 3), in their float type."""
+        cam, dtype = self.camera, points.dtype
+        offset = [points[:, j] - dtype.type(cam.eye[j]) for j in range(3)]
+        # camera coordinates: a cube face's rotation is a signed permutation, so skip its zeros
+        c = []
+        for row in cam.rotation:
+            terms = [(offset[j], dtype.type(r)) for j, r in enumerate(row) if r != 0]
+            value = terms[0][0] * terms[0][1]
+            for term, r in terms[1:]:
+                value += term * r
+            c.append(value)
+        z = c[2]
         valid = z > cam.near
-        c[~valid, 2] = 1.0
-        uv = cam.camera_to_image(c)
-        return uv[:, 0], uv[:, 1], z, z / cam.focal, valid
+        scale = dtype.type(cam.focal) / np.where(valid, z, 1)
+        u = c[0] * scale
+        u += dtype.type(0.5 * cam.width)
+        v = c[1] * scale
+        v += dtype.type(0.5 * cam.height)
+        return u, v, z, z / dtype.type(cam.focal), valid
+
+
+def _inside(inner, outer) -> bool:
+    return outer[0] <= inner[0] and outer[1] <= inner[1] and inner[2] <= outer[2] and inner[3] <= outer[3]
+
+
+def _union(*windows):
+    given = [w for w in windows if w is not None]
+    return (min(w[0] for w in given), min(w[1] for w in given), max(w[2] for w in given), max(w[3] for w in given))
 
 
 class _Cube:
@@ -261,14 +335,22 @@ class _Cube:
 
     def __init__(self, owner, origin, objects):
         self.origin = origin
-        self.faces = [_Perspective(owner, owner._camera(origin, np.array(axis, float), up, 90.0), objects)
-                      for axis, up in CUBE]
+        hint = owner.all_points
+        face = self._faces_of(hint)
+        order = np.argsort(face, kind="stable")
+        ends = np.cumsum(np.bincount(face, minlength=6))
+        self.faces = [_Perspective(owner, owner._camera(origin, np.array(axis, float), up, 90.0), objects,
+                                   hint[order[(ends[f - 1] if f else 0):ends[f]]]) for f, (axis, up) in enumerate(CUBE)]
 
-    def blocked(self, points, texels):
-        x, y, z = (points[:, k] - self.origin[k] for k in range(3))
+    def _faces_of(self, points) -> np.ndarray:
+        """(n,) int8 the face of each point: that of its dominant axis from the origin."""
+        x, y, z = (points[:, k] - points.dtype.type(self.origin[k]) for k in range(3))
         ax, ay, az = np.abs(x), np.abs(y), np.abs(z)
         along_x, along_y = (ax >= ay) & (ax >= az), (ay > ax) & (ay >= az)
-        face = np.where(along_x, x < 0, np.where(along_y, 2 + (y < 0), 4 + (z < 0))).astype(np.int8)
+        return np.where(along_x, x < 0, np.where(along_y, 2 + (y < 0), 4 + (z < 0))).astype(np.int8)
+
+    def blocked(self, points, texels):
+        face = self._faces_of(points)
         order = np.argsort(face, kind="stable")            # the points face by face
         ends = np.cumsum(np.bincount(face, minlength=6))
         points, texels = points[order], texels[order]
@@ -310,10 +392,22 @@ class _Orthographic(_DepthMap):
         keep &= self.objects[tri.object]
         c = apply(self.frame, tri.world[keep])
         xy = (c[..., :2] - self.low) * self.scale + self.owner.margin
-        z = depth_buffer(xy, 1.0 / (self.far - c[..., 2]), self.shape[1], self.shape[0])
-        return np.where(np.isinf(z), np.inf, self.far - 1.0 / z)
+        return _AlongLight(depth_keys(xy, 1.0 / (self.far - c[..., 2]), self.shape[1], self.shape[0]), self.far)
 
     def project(self, points):
         c = apply(self.frame, points)
         u, v = ((c[:, :2] - self.low) * self.scale + self.owner.margin).T
         return u, v, c[:, 2], np.full(len(c), 1.0 / self.scale), np.ones(len(c), dtype=bool)
+
+
+class _AlongLight:
+    """An orthographic map's depths ``d = D - 1/z'`` from the Z-buffer's keys of ``z'``."""
+
+    def __init__(self, keys, far):
+        self.keys, self.far = keys, far
+        self.width, self.height = keys.width, keys.height
+
+    def depth_at(self, rows, columns) -> np.ndarray:
+        z = self.keys.depth_at(rows, columns)
+        with np.errstate(divide="ignore"):
+            return np.where(np.isinf(z), np.inf, self.far - 1.0 / z)
