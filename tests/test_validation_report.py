@@ -269,9 +269,10 @@ def test_compare_writes_a_report_and_shows_progress_on_stderr(tmp_path, capsys):
     assert "validation:" not in capsys.readouterr().err.replace("validation: Mitsuba variant", "")
 
 
-def test_check_fails_on_a_missed_threshold(capsys):
-    # Flat shading is not what Mitsuba's interpolated normals give: radiance misses.
-    args = ["compare", str(SCENE_DIR / "spheres.toml"), "--size", "48x35", "--shading", "flat", "--quiet"]
+def test_check_fails_on_a_missed_threshold(capsys, monkeypatch):
+    # The raster meets every threshold on the shipped scenes: a radiance threshold of 0 is missed.
+    monkeypatch.setitem(THRESHOLDS, "radiance_mean", 0.0)
+    args = ["compare", str(SCENE_DIR / "spheres.toml"), "--size", "48x35", "--quiet"]
     assert main(args) == 0
     assert main(args + ["--check"]) == 1
     assert "verdict: FAIL: radiance textbook_lit" in capsys.readouterr().out

@@ -3,10 +3,11 @@
 Three comparisons and a full-image one:
 
 * visibility: the fraction of pixels with the same object id; every disagreement is an
-  edge tie, a depth tie (coplanar surfaces) or an error (see :mod:`validation.metrics`);
-  the threshold applies to the determinate agreement (ties left out: pixel centres on
-  an edge or between coplanar surfaces, which geometry does not decide) and there must
-  be no error;
+  edge tie, a depth tie (coplanar surfaces), the eye inside a closed object (a
+  convention: the raster culls the one-sided faces Mitsuba sees from behind) or an error
+  (see :mod:`validation.metrics`); the threshold applies to the determinate agreement
+  (ties and conventions left out: what geometry does not decide) and there must be no
+  error;
 * shadow regions: per light, on the visible points that face it, the raster's blocked
   fractions against Mitsuba's shadow rays: agreement, IoU of the shadowed sets, and each
   disagreement a false or missed shadow, a boundary tie (within a pixel of Mitsuba's
@@ -19,16 +20,33 @@ Three comparisons and a full-image one:
 * full-image relative error on pixels lit by every light and away from id edges, against
   the textbook plugins (``textbook_lit``; ``textbook_all`` widens it to every comparable
   pixel off the terminator); when the raster draws shadows the reference is
-  ``Reference.shadowed`` and pixels within a pixel of a shadow edge are left out;
+  ``Reference.shadowed`` and pixels within a pixel of a shadow edge are left out. The
+  reference is the per-pixel model, which flat and Gouraud shading equal only where it is
+  one constant over a polygon (:func:`validation.metrics.exact_shading`): in those modes
+  radiance and falloff are compared there only (a note says on how many pixels);
 * the physically based cross-check (``physical``): each light that has a physical twin
   (inverse-square point, directional), alone, on the diffuse objects (k_s = 0) it lights,
   raster against Mitsuba's ``diffuse`` + ``point`` (``pi I_l``) / ``directional``;
+  an object whose material has no physical twin (``k_d`` above 1: Mitsuba's ``diffuse``
+  refuses it) is left out of it, named in the notes
+  (:func:`validation.translate.material_gaps`);
 * with ``physical_gap``, how far the textbook is from physics (:mod:`validation.physical`):
   the model gap, the indirect gap, the fitted ambient and the shadows against Mitsuba's
   path tracer with energy-conserving twins; measurements, not thresholds.
 
 The thresholds the tests hold every scene to are :data:`THRESHOLDS`;
 :meth:`Comparison.failures` names each one a comparison misses.
+
+Nothing to measure: a check over an empty set of pixels is *not available* and never
+counts as passed. It is *required* when the scene has pixels of the kind it measures and
+only the exclusions (ties, conventions, id and shadow edges) leave none: the object-id
+agreement always (every pixel is one of its kind); a radiance check when both images see
+the same triangle somewhere it applies (off the terminator; lit by every light for
+``textbook_lit``; a diffuse object with a physical twin, lit, for ``physical``; where the
+shading mode gives the per-pixel model); a shadow agreement when some visible point faces
+the light. A required check left without a value makes the verdict "not available" (and
+is listed by :meth:`Comparison.failures`, so assertions and ``--check`` fail); one not
+required (no lit pixel, no point facing a light) is shown as not available and ignored.
 """
 
 from __future__ import annotations
@@ -43,7 +61,7 @@ from raster import Scene, SceneError, prepare
 from raster.scene import is_transparent
 
 from . import metrics
-from .translate import physical_gaps
+from .translate import material_gaps, physical_gaps
 
 THRESHOLDS = {
     "id_agreement": 0.9999,            # fraction of pixels with the same object id
@@ -59,27 +77,49 @@ THRESHOLDS = {
 class Check(NamedTuple):
     """One threshold test of a comparison (:meth:`Comparison.checks`).
 
-    name : what is checked, and where; value : the measurement; threshold : its bound;
-    passed : whether the value is within it; rule : the :data:`THRESHOLDS` key (None for
-    the fixed rule of no visibility error); at_most : True when the value must not exceed
-    the threshold, False when it must reach it; exempt : the named exemption that waives
-    the check (:func:`radiance_exemption`), or None; failure : the line
-    :meth:`Comparison.failures` gives when the check fails.
+    name : what is checked, and where; value : the measurement, or None when there is
+    nothing to measure (an empty set of pixels: *not available*); threshold : its bound;
+    passed : whether the value is within it (never for a value that is not available);
+    rule : the :data:`THRESHOLDS` key (None for the fixed rule of no visibility error);
+    at_most : True when the value must not exceed the threshold, False when it must reach
+    it; exempt : the named exemption that waives the check (:func:`radiance_exemption`),
+    or None; failure : the line :meth:`Comparison.failures` gives when the check fails or
+    is missing; required : whether the scene gives the check something to measure (see
+    :class:`Comparison`), so that it must not be left without a value.
     """
 
     name: str
-    value: float
+    value: float | None
     threshold: float
     passed: bool
     rule: str | None
     at_most: bool
     exempt: str | None
     failure: str
+    required: bool = True
+
+    @property
+    def available(self) -> bool:
+        """Whether there was something to measure."""
+        return self.value is not None
 
     @property
     def failed(self) -> bool:
-        """Missed and not exempt: the check counts against the verdict."""
-        return not self.passed and self.exempt is None
+        """Measured, missed and not exempt: the check counts against the verdict."""
+        return self.available and not self.passed and self.exempt is None
+
+    @property
+    def missing(self) -> bool:
+        """Required, not available and not exempt: the verdict cannot be a pass."""
+        return not self.available and self.required and self.exempt is None
+
+    @property
+    def status(self) -> str:
+        """"pass", "fail", "exempt", "not available" (nothing to measure, nothing required)
+        or "missing" (nothing to measure where something is required)."""
+        if not self.available:
+            return "missing" if self.missing else "not available"
+        return "pass" if self.passed else "exempt" if self.exempt else "fail"
 
 
 class Section(NamedTuple):
@@ -168,37 +208,48 @@ class Comparison:
         t = {**THRESHOLDS, **(thresholds or {})}
         out = []
 
-        def check(name, value, limit, rule, at_most, failure, exempt=None):
-            passed = value <= limit if at_most else value >= limit
-            out.append(Check(name, value, limit, bool(passed), rule, at_most, exempt, failure))
+        def check(name, value, limit, rule, at_most, failure, exempt=None, required=True, empty=""):
+            if value is None:
+                failure = f"{name}: not available ({empty}), where the scene requires it"
+                passed = False
+            else:
+                passed = value <= limit if at_most else value >= limit
+            out.append(Check(name, value, limit, bool(passed), rule, at_most, exempt, failure, required))
 
         v = self.visibility
-        check("object-id agreement (ties left out)", v["determinate_agreement"], t["id_agreement"], "id_agreement",
-              False, f"object-id agreement {v['determinate_agreement']:.6f} < {t['id_agreement']} (ties left out)")
+        agreement = v["determinate_agreement"]
+        check("object-id agreement (ties left out)", agreement, t["id_agreement"], "id_agreement", False,
+              f"object-id agreement {_num(agreement, '.6f')} < {t['id_agreement']} (ties left out)",
+              empty="every pixel is a tie or a convention difference: geometry decides none")
         check("visibility errors", v["errors"], 0, None, True,
-              f"{v['errors']} visibility errors (disagreements that are neither edge nor depth ties)")
+              f"{v['errors']} visibility errors (disagreements that are neither ties nor conventions)")
         allowed = t.get(f"shadow_errors_{self.options['shadows']}")
         for s in self.shadows:
             if not s["available"]:
                 continue
             where = f"shadow region light {s['light']}"
-            if s["determinate_agreement"] is not None:
-                check(f"{where}: agreement (boundary ties left out)", s["determinate_agreement"],
-                      t["shadow_agreement"], "shadow_agreement", False,
-                      f"{where}: agreement {s['determinate_agreement']:.6f} < {t['shadow_agreement']} "
-                      "(boundary ties left out)")
+            facing = s["pixels"] > 0
+            none = "no visible point faces the light" if not facing else "every compared point is a boundary tie"
+            check(f"{where}: agreement (boundary ties left out)", s["determinate_agreement"],
+                  t["shadow_agreement"], "shadow_agreement", False,
+                  f"{where}: agreement {_num(s['determinate_agreement'], '.6f')} < {t['shadow_agreement']} "
+                  "(boundary ties left out)", required=facing, empty=none)
             if allowed is not None:
-                check(f"{where}: shadow errors", s["errors"], allowed, f"shadow_errors_{self.options['shadows']}",
-                      True, f"{where}: {s['errors']} shadow errors ({s['false_shadow']['errors']} false, "
-                      f"{s['missed_shadow']['errors']} missed) > {allowed}")
+                check(f"{where}: shadow errors", s["errors"] if facing else None, allowed,
+                      f"shadow_errors_{self.options['shadows']}", True,
+                      f"{where}: {s['errors']} shadow errors ({s['false_shadow']['errors']} false, "
+                      f"{s['missed_shadow']['errors']} missed) > {allowed}", required=False, empty=none)
         exempt = self.exemption
         for name, stats in self.radiance.items():
-            if stats is None or stats["pixels"] == 0:
+            if stats is None:
                 continue
+            required, none = stats["candidates"] > 0, _no_pixels(stats)
             check(f"radiance {name}: mean relative error", stats["mean"], t["radiance_mean"], "radiance_mean", True,
-                  f"radiance {name}: mean relative error {stats['mean']:.3g} > {t['radiance_mean']}", exempt)
+                  f"radiance {name}: mean relative error {_num(stats['mean'])} > {t['radiance_mean']}", exempt,
+                  required, none)
             check(f"radiance {name}: 99th percentile", stats["p99"], t["radiance_p99"], "radiance_p99", True,
-                  f"radiance {name}: 99th percentile {stats['p99']:.3g} > {t['radiance_p99']}", exempt)
+                  f"radiance {name}: 99th percentile {_num(stats['p99'])} > {t['radiance_p99']}", exempt,
+                  required, none)
         for p in self.falloff:
             e = p.errors
             where = f"falloff light {p.light} on {p.object!r} {p.axis} {p.line}"
@@ -211,40 +262,57 @@ class Comparison:
         return out
 
     def failures(self, thresholds=None) -> list[str]:
-        """One line per threshold missed (empty: the comparison passes); exempt checks never fail."""
-        return [c.failure for c in self.checks(thresholds) if c.failed]
+        """One line per threshold missed and per required check left without a value (empty:
+        the comparison passes); exempt checks never fail."""
+        return [c.failure for c in self.checks(thresholds) if c.failed or c.missing]
+
+    def verdict(self, thresholds=None) -> str:
+        """"fail" when a measured check misses its threshold, else "not available" when a
+        required check has nothing to measure, else "pass"."""
+        checks = self.checks(thresholds)
+        if any(c.failed for c in checks):
+            return "fail"
+        return "not available" if any(c.missing for c in checks) else "pass"
 
     @property
     def passed(self) -> bool:
         return not self.failures()
 
     def table(self) -> list[tuple[str, str]]:
-        """(metric, value) rows for reports."""
+        """(metric, value) rows for reports; "not available" where there was nothing to measure."""
         v = self.visibility
         rows = [("Mitsuba variant", self.variant),
                 ("raster options", ", ".join(f"{k}={val}" for k, val in self.options.items())),
                 ("object-id agreement", f"{100 * v['agreement']:.4f} % of {v['pixels']} pixels; "
-                                        f"{100 * v['determinate_agreement']:.4f} % of the pixels that are not ties"),
+                                        f"{_pct(v['determinate_agreement'])} of the pixels that are not ties "
+                                        "or conventions"),
                 ("disagreements", f"{v['disagreements']}: {v['edge_ties']} edge ties, {v['depth_ties']} depth ties, "
-                                  f"{v['errors']} errors"),
-                ("same triangle (where same object)", _pct(v["face_agreement"])),
-                ("depth relative difference (same triangle)",
-                 f"p99 {_num(v['depth_p99_relative'])}, max {_num(v['depth_max_relative'])}")]
+                                  f"{v['inside']} with the eye inside a closed object, {v['errors']} errors")]
+        for name, where in v["inside_objects"].items():
+            box = "" if not where["pixels"] else f" (columns {'-'.join(map(str, where['columns']))}, rows " \
+                                                f"{'-'.join(map(str, where['rows']))})"
+            rows.append((f"eye inside closed object {name!r}", f"{where['pixels']} pixels{box} where Mitsuba sees its "
+                         "faces from behind, which the raster culls (closed meshes are one-sided): a convention "
+                         "difference, not an error"))
+        rows += [("same triangle (where same object)", _pct(v["face_agreement"])),
+                 ("depth relative difference (same triangle)",
+                  f"p99 {_num(v['depth_p99_relative'])}, max {_num(v['depth_max_relative'])}")]
         for s in self.shadows:
             if s["available"]:
+                iou = "n/a (in shadow in neither)" if s["iou"] is None else f"{s['iou']:.4f}"
                 value = (f"agreement {_pct(s['agreement'])} of {s['pixels']} light-facing pixels, "
-                         f"{_pct(s['determinate_agreement'])} of those that are not ties; IoU {s['iou']:.4f}; "
+                         f"{_pct(s['determinate_agreement'])} of those that are not ties; IoU {iou}; "
                          f"false shadow {s['false_shadow']['ties']} ties / {s['false_shadow']['errors']} errors, "
                          f"missed shadow {s['missed_shadow']['ties']} ties / {s['missed_shadow']['errors']} errors; "
-                         f"largest fraction difference {s['max_difference']:.3g}")
+                         f"largest fraction difference {_num(s['max_difference'])}")
             else:
-                value = f"not available ({s['reason']}); Mitsuba shadow fraction {100 * s['mitsuba_fraction']:.2f} %"
+                value = f"not available ({s['reason']}); Mitsuba shadow fraction {_pct(s['mitsuba_fraction'], 2)}"
             rows.append((f"shadow region, light {s['light']}", value))
         for name, stats in self.radiance.items():
             if stats is None:
                 rows.append((f"radiance {name}", "not available"))
             elif stats["pixels"] == 0:
-                rows.append((f"radiance {name}", "no comparable pixels"))
+                rows.append((f"radiance {name}", f"not available ({_no_pixels(stats)})"))
             else:
                 rows.append((f"radiance {name}", f"mean {stats['mean']:.3g}, p99 {stats['p99']:.3g}, "
                                                  f"max {stats['max']:.3g} over {stats['pixels']} pixels"))
@@ -259,17 +327,25 @@ class Comparison:
             rows.append(("note", note))
         if self.gap is not None:
             rows += [(f"physical gap: {name}", value) for name, value in self.gap.rows().items()]
-        failures = self.failures()
-        rows.append(("verdict", "pass" if not failures else "FAIL: " + "; ".join(failures)))
+        verdict, failures = self.verdict(), "; ".join(self.failures())
+        rows.append(("verdict", {"pass": "pass", "fail": f"FAIL: {failures}",
+                                 "not available": f"not available: {failures}"}[verdict]))
         return rows
 
 
-def _pct(x):
-    return "n/a" if x is None else f"{100 * x:.4f} %"
+def _pct(x, digits=4):
+    return "n/a" if x is None else f"{100 * x:.{digits}f} %"
 
 
-def _num(x):
-    return "n/a" if x is None else f"{x:.3g}"
+def _num(x, spec=".3g"):
+    return "n/a" if x is None else f"{x:{spec}}"
+
+
+def _no_pixels(stats) -> str:
+    """Why a radiance set is empty."""
+    if stats["candidates"]:
+        return f"each of its {stats['candidates']} pixels is next to an id or shadow edge"
+    return "no pixel of its kind"
 
 
 def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, physical=None, cache=None,
@@ -314,24 +390,32 @@ def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, 
     shadowed = options["shadows"] != "none"
     geometry = image.geometry
     ref = reference if reference is not None else make_reference(scene)
-    gaps = physical_gaps(scene)
-    notes = [f"physical cross-check leaves out {gap}" for gap in gaps.values()]
+    gaps, materials = physical_gaps(scene), material_gaps(scene)
+    notes = [f"physical cross-check leaves out {gap}" for gap in [*gaps.values(), *materials.values()]]
     twins = [i for i in range(len(scene.lights)) if i not in gaps]
-    diffuse = np.array([np.all(o.material.ks == 0) for o in scene.objects])
+    diffuse = np.array([np.all(o.material.ks == 0) and k not in materials for k, o in enumerate(scene.objects)])
     if not diffuse.any() or not twins:
-        notes.append("physical cross-check not available: " +
-                     ("no diffuse object (k_s = 0)" if not diffuse.any() else "no light has a physical twin"))
+        notes.append("physical cross-check not available: " + ("no light has a physical twin" if not twins else
+                     "no diffuse object (k_s = 0) with a physical twin (k_d <= 1)"))
     elif physical is None:
         physical = make_reference(scene, plugins="physical")
 
     say("metrics")
     vis = metrics.visibility(scene, geometry, geometry if raster_scene is scene else prepare(scene), image, ref)
-    masks = metrics.comparable(scene, image, ref, shadowed)
+    masks = metrics.comparable(scene, image, ref, shadowed, options["shading"])
+    if not masks["exact_all"].all():
+        seen = masks["same"]
+        notes.append(f"shading={options['shading']!r} gives the per-pixel model only where it is one constant over "
+                     "a polygon (planar polygons of k_s = 0 lit by lights at infinity): radiance compared on "
+                     f"{np.count_nonzero(seen & masks['exact_all'])} of the {np.count_nonzero(seen)} pixels where "
+                     "both see the same triangle")
     error = metrics.relative_error(image.rgb, ref.shadowed if shadowed else ref.unshadowed)
     singles = [image.per_light[:, :, i] for i in range(len(raster_scene.lights))]
+    lit, everywhere = masks["lit"] & masks["exact_all"], ~masks["terminator"] & masks["exact_all"]
     radiance = {
-        "textbook_lit": metrics.summarize(error[masks["away"] & masks["lit"]]),
-        "textbook_all": metrics.summarize(error[masks["away"] & ~masks["terminator"]]),
+        "textbook_lit": metrics.summarize(error[masks["away"] & lit], np.count_nonzero(masks["same"] & lit)),
+        "textbook_all": metrics.summarize(error[masks["away"] & everywhere],
+                                          np.count_nonzero(masks["same"] & everywhere)),
         "physical": None,
     }
     if physical is not None and diffuse.any() and twins:

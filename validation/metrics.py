@@ -9,9 +9,16 @@ Conventions
   rays moves edges by ~1e-5 pixel, so such a centre may fall on either side. A *depth
   tie* is a pixel where the two surfaces seen are at the same distance to within
   :data:`DEPTH_TIE` (relative): coplanar surfaces, where the visible one is a tie-break
-  convention (the raster's lowest triangle index, Mitsuba's traversal order). Any other
-  disagreement is an error. The *determinate agreement* leaves the ties out: the
-  fraction of the pixels that geometry decides on which both images agree.
+  convention (the raster's lowest triangle index, Mitsuba's traversal order). *The eye
+  inside a closed object* is a convention difference too: closed meshes are one-sided,
+  so the raster culls the faces it sees from behind, where Mitsuba's rays hit them; a
+  pixel is of that class when Mitsuba sees a face of a closed object that contains the
+  eye (:func:`enclosing`) from behind and the raster shows nothing there or a surface
+  farther away. Any other disagreement is an error. The *determinate agreement* leaves
+  ties and conventions out: the fraction of the pixels that geometry decides on which
+  both images agree.
+* Nothing to measure: a ratio, mean or percentile over an empty set of pixels is None
+  ("not available"), never a number that would pass.
 * A light *lights* a pixel when the reference's shadow ray reaches it unblocked, the
   shading normal faces it by more than :data:`LIT_COSINE` (``N.L > 1e-4``) and the light
   sends light there (its reference contribution is not zero: outside a spotlight's cone
@@ -56,12 +63,16 @@ def relative_error(a, b) -> np.ndarray:
         return np.where(den > 0, num / np.where(den > 0, den, 1.0), np.where(num > 0, np.inf, 0.0))
 
 
-def summarize(errors: np.ndarray) -> dict:
-    """Mean, 99th percentile and maximum of a set of relative errors, and their count."""
-    if errors.size == 0:
-        return {"pixels": 0, "mean": None, "p99": None, "max": None}
-    return {"pixels": int(errors.size), "mean": float(np.mean(errors)), "p99": float(np.percentile(errors, 99)),
-            "max": float(np.max(errors))}
+def summarize(errors: np.ndarray, candidates: int | None = None) -> dict:
+    """Mean, 99th percentile and maximum of a set of relative errors (None when it is empty),
+    their count ``pixels``, and ``candidates``: how many there were before the exclusions
+    (edges, shadow edges), by default ``pixels``."""
+    count = int(errors.size)
+    candidates = count if candidates is None else int(candidates)
+    if count == 0:
+        return {"pixels": 0, "candidates": candidates, "mean": None, "p99": None, "max": None}
+    return {"pixels": count, "candidates": candidates, "mean": float(np.mean(errors)),
+            "p99": float(np.percentile(errors, 99)), "max": float(np.max(errors))}
 
 
 def neighbours(image):
@@ -116,13 +127,43 @@ def _triangle_edge_distance(xy, tri, points):
 
 # ----------------------------------------------------------------------------- visibility
 
+#: Classes of the visibility ``kind`` map, by code.
+VISIBILITY_KINDS = ("same object", "edge tie", "depth tie", "error", "eye inside a closed object")
+
+
+def winding_numbers(scene, point) -> np.ndarray:
+    """(objects,) the generalized winding number of each object's mesh about ``point`` (3,):
+    the solid angle its triangles subtend, signed by their winding (Van Oosterom and
+    Strackee), over 4 pi. 1 inside a closed mesh wound counter-clockwise seen from
+    outside, 0 outside, 1/2 on its surface."""
+    tri = scene.triangles
+    a, b, c = (tri.world[:, k] - np.asarray(point, dtype=np.float64) for k in range(3))
+    la, lb, lc = (np.linalg.norm(v, axis=1) for v in (a, b, c))
+
+    def dot(u, v):
+        return np.einsum("ij,ij->i", u, v)
+
+    solid = 2 * np.arctan2(dot(a, np.cross(b, c)), la * lb * lc + dot(a, b) * lc + dot(a, c) * lb + dot(b, c) * la)
+    return np.bincount(tri.object, weights=solid, minlength=len(scene.objects)) / (4 * np.pi)
+
+
+def enclosing(scene) -> list[int]:
+    """Indices of the closed (one-sided) objects whose mesh contains the eye (winding number
+    above 1/2)."""
+    winding = winding_numbers(scene, scene.camera.eye)
+    return [k for k, obj in enumerate(scene.objects) if not obj.two_sided and winding[k] > 0.5]
+
 
 def visibility(scene, geometry, ref_geometry, image, ref) -> dict:
-    """Object-id agreement, each disagreement classified (edge tie, depth tie, error).
+    """Object-id agreement, each disagreement classified (edge tie, depth tie, the eye inside
+    a closed object, error).
 
     ``image`` is the raster's :class:`raster.Image` and ``geometry`` the
     :func:`raster.geometry.prepare` output it was drawn from; ``ref_geometry`` is the same
-    for the camera Mitsuba rendered with (the edges of Mitsuba's triangles).
+    for the camera Mitsuba rendered with (the edges of Mitsuba's triangles). ``kind`` is
+    an (H, W) int8 map indexing :data:`VISIBILITY_KINDS`; ``inside_objects`` names the
+    closed objects around the eye, each with its pixels of that class and their bounding
+    box (``columns``, ``rows``: first and last, or None).
     """
     same = image.object_id == ref.object_id
     ys, xs = np.nonzero(~same)
@@ -145,27 +186,46 @@ def visibility(scene, geometry, ref_geometry, image, ref) -> dict:
     d_raster, d_ref = image.record.depth[ys, xs], ref.depth[ys, xs]
     with np.errstate(invalid="ignore"):
         depth_tie = both & (np.abs(d_raster - d_ref) <= DEPTH_TIE * np.maximum(d_raster, d_ref))
-    edge_tie = distance <= EDGE_TIE_PIXELS
-    kind = np.zeros(image.object_id.shape, dtype=np.int8)      # 0 agree, 1 edge tie, 2 depth tie, 3 error
-    kind[ys, xs] = np.where(edge_tie, 1, np.where(depth_tie, 2, 3))
+    # The eye inside a closed object: Mitsuba meets one of its faces from behind (which the
+    # raster culls) and the raster sees nothing there or something farther.
+    tri, eye, inside = scene.triangles, scene.camera.eye, enclosing(scene)
+    around = np.isin(ref.object_id[ys, xs], inside) & (g >= 0)
+    around[around] = np.einsum("ij,ij->i", tri.world[g[around], 0] - eye, tri.cross[g[around]]) > 0
+    with np.errstate(invalid="ignore"):
+        around &= ~(d_raster <= d_ref)
+    edge_tie = ~around & (distance <= EDGE_TIE_PIXELS)
+    depth_tie &= ~around & ~edge_tie
+    kind = np.zeros(image.object_id.shape, dtype=np.int8)      # codes of VISIBILITY_KINDS
+    kind[ys, xs] = np.where(around, 4, np.where(edge_tie, 1, np.where(depth_tie, 2, 3)))
     both_seen = same & (ref.object_id >= 0)
     same_face = both_seen & (image.face == ref.face)
     depth_error = np.abs(image.record.depth[same_face] - ref.depth[same_face]) / ref.depth[same_face]
+    decided = same.size - np.count_nonzero(edge_tie | depth_tie | around)
     return {
         "pixels": int(same.size),
         "agreement": float(np.mean(same)),
-        # Where geometry decides: the ties left out.
-        "determinate_agreement": float(np.count_nonzero(same) / (same.size - np.count_nonzero(edge_tie | depth_tie))),
+        # Where geometry decides: ties and conventions left out (None: it decides nowhere).
+        "determinate_agreement": float(np.count_nonzero(same) / decided) if decided else None,
         "disagreements": int(len(ys)),
         "edge_ties": int(np.count_nonzero(edge_tie)),
-        "depth_ties": int(np.count_nonzero(depth_tie & ~edge_tie)),
-        "errors": int(np.count_nonzero(~edge_tie & ~depth_tie)),
+        "depth_ties": int(np.count_nonzero(depth_tie)),
+        "inside": int(np.count_nonzero(around)),
+        "inside_objects": {scene.objects[k].name: _extent(kind == 4, ref.object_id == k) for k in inside},
+        "errors": int(np.count_nonzero(~edge_tie & ~depth_tie & ~around)),
         "face_agreement": float(np.mean(image.face[both_seen] == ref.face[both_seen])) if both_seen.any() else None,
         # On the same triangle; grazing hits (|N.d| ~ 1e-3) amplify Mitsuba's float32 rounding.
         "depth_p99_relative": float(np.percentile(depth_error, 99)) if depth_error.size else None,
         "depth_max_relative": float(depth_error.max()) if depth_error.size else None,
         "kind": kind,
     }
+
+
+def _extent(kind, where) -> dict:
+    """The pixels of ``kind & where`` (H, W): their count and the first and last column and row."""
+    ys, xs = np.nonzero(kind & where)
+    if not len(ys):
+        return {"pixels": 0, "columns": None, "rows": None}
+    return {"pixels": int(len(ys)), "columns": [int(xs.min()), int(xs.max())], "rows": [int(ys.min()), int(ys.max())]}
 
 
 # ----------------------------------------------------------------------------- shadows
@@ -207,7 +267,8 @@ def shadow_regions(scene, image, ref, raster_shadows: str) -> list[dict]:
     ``iou`` of the in-shadow sets, ``disagreements``, ``boundary_ties``, ``errors``,
     ``false_shadow`` and ``missed_shadow`` ({"ties": n, "errors": n}), ``max_difference``
     (largest |raster - Mitsuba| fraction compared) and ``kind``, an (H, W) int8 map indexing
-    :data:`SHADOW_KINDS`.
+    :data:`SHADOW_KINDS`. Over an empty set (no covered pixel, no compared one, no tie-free
+    one, no point in shadow in either) the fraction, agreements, IoU or difference is None.
     """
     covered = ref.object_id >= 0
     same = covered & (image.object_id == ref.object_id)
@@ -216,7 +277,7 @@ def shadow_regions(scene, image, ref, raster_shadows: str) -> list[dict]:
     for i in range(len(scene.lights)):
         theirs = ref.shadow[..., i]
         entry = {"light": i, "mitsuba_fraction":
-                 float(np.mean(theirs[covered] > SHADOW_TOLERANCE)) if covered.any() else 0.0}
+                 float(np.mean(theirs[covered] > SHADOW_TOLERANCE)) if covered.any() else None}
         if raster_shadows == "none":
             entry.update(available=False, reason="the raster draws no shadows (shadows='none')")
             result.append(entry)
@@ -237,11 +298,11 @@ def shadow_regions(scene, image, ref, raster_shadows: str) -> list[dict]:
         entry.update(available=True, pixels=pixels,
                      agreement=1.0 - n["differ"] / pixels if pixels else None,
                      determinate_agreement=1.0 - n["errors"] / (pixels - ties) if pixels > ties else None,
-                     iou=n["both"] / n["union"] if n["union"] else 1.0, disagreements=n["differ"],
+                     iou=n["both"] / n["union"] if n["union"] else None, disagreements=n["differ"],
                      boundary_ties=ties, errors=n["errors"],
                      false_shadow={"ties": n["false ties"], "errors": n["false errors"]},
                      missed_shadow={"ties": n["missed ties"], "errors": n["missed errors"]},
-                     max_difference=float(np.max(np.abs(ours - theirs)[compared])) if pixels else 0.0, kind=kind)
+                     max_difference=float(np.max(np.abs(ours - theirs)[compared])) if pixels else None, kind=kind)
         result.append(entry)
     return result
 
@@ -249,7 +310,26 @@ def shadow_regions(scene, image, ref, raster_shadows: str) -> list[dict]:
 # ----------------------------------------------------------------------------- radiance
 
 
-def comparable(scene, image, ref, shadowed: bool = False) -> dict:
+def exact_shading(scene, geometry, ref, shading: str) -> np.ndarray:
+    """(H, W, L) where the raster's ``shading`` mode gives light i's term of the per-pixel
+    model at the reference's visible points. Flat and Gouraud shading evaluate the model
+    once per polygon or per vertex: they equal it where it is one constant over the
+    polygon, on planar patches (:func:`planar_patches` of ``geometry``) of materials
+    without a specular term (k_s = 0) lit by a light at infinity (one direction, one
+    intensity). Every other mode (Phong) is per pixel: exact everywhere."""
+    exact = np.ones(ref.object_id.shape + (len(scene.lights),), dtype=bool)
+    if shading not in ("flat", "gouraud"):
+        return exact
+    g = source_index(scene, ref.object_id, ref.face)
+    polygon = np.where(g >= 0, geometry.polygon[np.maximum(g, 0)], -1)
+    diffuse = np.array([not np.any(o.material.ks > 0) for o in scene.objects])
+    constant = np.isin(polygon, list(planar_patches(geometry))) & diffuse[np.maximum(ref.object_id, 0)] & (g >= 0)
+    for i, light in enumerate(scene.lights):
+        exact[..., i] = constant & light.at_infinity
+    return exact
+
+
+def comparable(scene, image, ref, shadowed: bool = False, shading: str = "phong") -> dict:
     """Masks (H, W) for the radiance comparisons.
 
     same : both see the same object and the same triangle.
@@ -257,6 +337,8 @@ def comparable(scene, image, ref, shadowed: bool = False) -> dict:
         (``shadowed``), within a pixel of any light's reference shadow edge.
     lit : every light lights the pixel (reference shadow rays, normals and contributions).
     terminator : some light grazes the surface (|N.L| <= LIT_COSINE).
+    exact : (H, W, L) where the raster's ``shading`` gives each light's per-pixel term
+        (:func:`exact_shading`); ``exact_all`` (H, W) where it does for every light.
     """
     same = (image.object_id == ref.object_id) & (image.face == ref.face) & (ref.object_id >= 0)
     away = same & ~near_edges(image.object_id, ref.object_id)
@@ -266,27 +348,31 @@ def comparable(scene, image, ref, shadowed: bool = False) -> dict:
     cos = light_cosines(scene, ref.position, ref.normal)
     lit = np.all((cos > LIT_COSINE) & (ref.shadow <= SHADOW_TOLERANCE) & np.any(ref.lights > 0, axis=-1), axis=-1)
     terminator = np.any(np.abs(cos) <= LIT_COSINE, axis=-1)
-    return {"same": same, "away": away, "lit": lit, "terminator": terminator}
+    exact = exact_shading(scene, image.geometry, ref, shading)
+    return {"same": same, "away": away, "lit": lit, "terminator": terminator, "exact": exact,
+            "exact_all": np.all(exact, axis=-1)}
 
 
 def physical_errors(scene, singles, physical, masks, diffuse, lights, shadowed: bool = False) -> dict:
     """Relative errors of each light's radiance alone, raster (``singles[i]``) against the
     physical reference's channel, on diffuse objects away from id edges where that light
-    lights the pixel (``shadowed``: where it faces the pixel, the channel times the
-    reference's unblocked fraction); summarized over all (light, pixel) pairs."""
+    lights the pixel and the raster's shading gives its term (``masks["exact"]``;
+    ``shadowed``: where it faces the pixel, the channel times the reference's unblocked
+    fraction); summarized over all (light, pixel) pairs."""
     cos = light_cosines(scene, physical.position, physical.normal)
     on_diffuse = (physical.object_id >= 0) & diffuse[np.maximum(physical.object_id, 0)]
-    errors = []
+    errors, candidates = [], 0
     for i in lights:
         blocked = physical.shadow[..., i]
-        mask = masks["away"] & on_diffuse & (cos[..., i] > LIT_COSINE)
+        mask = on_diffuse & (cos[..., i] > LIT_COSINE) & masks["exact"][..., i]
         expected = physical.lights[..., i, :]
         if shadowed:
             expected = expected * (1 - blocked[..., None])
         else:
             mask &= blocked <= SHADOW_TOLERANCE
-        errors.append(relative_error(singles[i], expected)[mask])
-    return summarize(np.concatenate(errors))
+        candidates += int(np.count_nonzero(mask & masks["same"]))
+        errors.append(relative_error(singles[i], expected)[mask & masks["away"]])
+    return summarize(np.concatenate(errors), candidates)
 
 
 # ----------------------------------------------------------------------------- falloff
@@ -474,7 +560,9 @@ def falloff(scene, geometry, image, ref, single_light_images, masks, shadowed: b
 
     ``single_light_images`` are the raster's renders of the scene with only light i and no
     ambient term; the Mitsuba side is the reference's per-light channel. When they carry
-    shadows (``shadowed``), a profile takes the points the light reaches unblocked.
+    shadows (``shadowed``), a profile takes the points the light reaches unblocked. Only
+    points where the raster's shading gives the light's per-pixel term (``masks["exact"]``)
+    are profiled.
     """
     patches = planar_patches(geometry)
     if not patches:
@@ -487,7 +575,7 @@ def falloff(scene, geometry, image, ref, single_light_images, masks, shadowed: b
     profiles = []
     for i, light in enumerate(scene.lights):
         contribution = ref.lights[..., i, :].max(axis=-1)
-        usable = masks["away"] & (poly_raster == poly_ref) & (cos[..., i] > LIT_COSINE)
+        usable = masks["away"] & masks["exact"][..., i] & (poly_raster == poly_ref) & (cos[..., i] > LIT_COSINE)
         if shadowed:
             usable &= ref.shadow[..., i] <= SHADOW_TOLERANCE
         reached = usable & (contribution > 0)

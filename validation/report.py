@@ -1,6 +1,7 @@
 """The comparison report: a folder that works offline.
 
-``index.html`` opens with the verdict (a green PASS or red FAIL banner, the failed checks
+``index.html`` opens with the verdict (a green PASS or red FAIL banner, or an amber NOT
+AVAILABLE one when a required check had nothing to measure, the failed and missing checks
 listed under it), then every check beside its threshold, then the images:
 
 * radiance: the raster, the Mitsuba textbook reference it is compared with (with shadow
@@ -44,14 +45,14 @@ from raster.output.preview import to_srgb8
 
 from . import figures
 from .compare import THRESHOLDS, Section
-from .metrics import SHADOW_KINDS, relative_error
+from .metrics import SHADOW_KINDS, VISIBILITY_KINDS, relative_error
 from .plots import falloff_figure
 
 #: Visibility classes (the ``kind`` map of :func:`validation.metrics.visibility`, then
 #: background in both), colours and names.
-VISIBILITY = ((np.array([89, 89, 89]), "same object"), (np.array([255, 217, 0]), "edge tie"),
-              (np.array([26, 89, 255]), "depth tie"), (np.array([255, 0, 0]), "error"),
-              (np.zeros(3), "background in both"))
+VISIBILITY = tuple(zip((np.array([89, 89, 89]), np.array([255, 217, 0]), np.array([26, 89, 255]),
+                        np.array([255, 0, 0]), np.array([0, 200, 120]), np.zeros(3)),
+                       VISIBILITY_KINDS + ("background in both",)))
 #: Colours of the shadow classes (:data:`SHADOW_KINDS`): not compared dark grey, lit in both
 #: light grey, in shadow in both mid grey, false / missed boundary ties yellow / cyan, false
 #: / missed errors red / blue.
@@ -60,8 +61,8 @@ SHADOW_COLOURS = np.array([[31, 31, 31], [217, 217, 217], [115, 115, 115], [255,
 #: The relative-error map's log range and the ΔE map's linear one.
 RELATIVE_RANGE = (1e-8, 1.0)
 DELTA_E_RANGE = 10.0
-#: Banner colours (also what the browser test looks for).
-PASS_COLOUR, FAIL_COLOUR = "#1b7d36", "#c62828"
+#: Banner colours (also what the browser test looks for); "not available" in amber.
+PASS_COLOUR, FAIL_COLOUR, NA_COLOUR = "#1b7d36", "#c62828", "#9a5b00"
 
 
 class Figure(SimpleNamespace):
@@ -118,7 +119,7 @@ def radiance_figures(c, k, exposure, t):
 
 def visibility_figure(c, k):
     kind = c.visibility["kind"].astype(np.intp)
-    kind = np.where((kind == 0) & (c.raster.object_id < 0) & (c.reference.object_id < 0), 4, kind)
+    kind = np.where((kind == 0) & (c.raster.object_id < 0) & (c.reference.object_id < 0), len(VISIBILITY) - 1, kind)
     colours = np.array([colour for colour, _ in VISIBILITY], dtype=np.uint8)
     return _figure("visibility.png", "visibility: which object each renderer sees", colours[kind], k,
                    legend=_counted(VISIBILITY, kind))
@@ -143,8 +144,10 @@ def shadow_figures(c, k, exposure):
         if s["available"]:
             out.append(mask(c.raster.shadow[..., i], raster_covered,
                             f"light {i}: raster shadow ({c.options['shadows']})", f"shadow_raster_{i}.png"))
-        out.append(mask(c.reference.shadow[..., i], ref_covered, f"light {i}: Mitsuba shadow rays "
-                        f"({100 * s['mitsuba_fraction']:.2f} % of covered pixels in shadow)", f"shadow_mitsuba_{i}.png"))
+        share = "no covered pixel" if s["mitsuba_fraction"] is None else \
+            f"{100 * s['mitsuba_fraction']:.2f} % of covered pixels in shadow"
+        out.append(mask(c.reference.shadow[..., i], ref_covered, f"light {i}: Mitsuba shadow rays ({share})",
+                        f"shadow_mitsuba_{i}.png"))
         if s["available"]:
             out.append(_figure(f"shadow_difference_{i}.png", f"light {i}: shadow difference on the points facing "
                                "the light", SHADOW_COLOURS[s["kind"]], k,
@@ -242,13 +245,12 @@ def _plain(value):
 
 def metrics_summary(c, checks, thresholds, title, exposure, delta_e, sections) -> dict:
     """What metrics.json holds: the verdict, every check and every metric."""
-    failures = [check.failure for check in checks if check.failed]
     return _plain({
         "title": title, "size": list(c.scene.camera.size), "options": c.options, "variant": c.variant,
-        "exposure": exposure, "verdict": "fail" if failures else "pass", "failures": failures,
+        "exposure": exposure, "verdict": c.verdict(thresholds), "failures": c.failures(thresholds),
         "exemption": c.exemption, "thresholds": thresholds,
         "checks": [{key: getattr(check, key) for key in ("name", "value", "threshold", "passed", "rule", "at_most",
-                                                          "exempt")} for check in checks],
+                                                          "exempt", "required", "status")} for check in checks],
         "visibility": c.visibility, "shadows": c.shadows, "radiance": c.radiance, "colour_difference": delta_e,
         "falloff": [{"light": p.light, "object": p.object, "axis": p.axis, "line": p.line, "samples": len(p.pixels),
                      "errors": p.errors} for p in c.falloff],
@@ -265,12 +267,14 @@ body {{ font-family: sans-serif; font-size: 14px; margin: 1.2em; color: #222; }}
 h2 {{ margin: 1.2em 0 0.4em; border-bottom: 1px solid #ccc; }}
 .verdict {{ color: white; padding: 0.6em 1em; border-radius: 4px; }}
 .verdict.pass {{ background: {PASS_COLOUR}; }} .verdict.fail {{ background: {FAIL_COLOUR}; }}
+.verdict.na {{ background: {NA_COLOUR}; }}
 .verdict .word {{ font-size: 2.2em; font-weight: bold; letter-spacing: 0.05em; }}
 .verdict ul {{ margin: 0.4em 0 0.2em; }} .verdict li {{ font-family: monospace; }}
 table {{ border-collapse: collapse; }} th, td {{ border: 1px solid #ccc; padding: 0.2em 0.5em; text-align: left; }}
 td.num {{ text-align: right; font-family: monospace; }}
-td.pass {{ color: {PASS_COLOUR}; font-weight: bold; }} td.exempt {{ color: #777; }}
-tr.fail td {{ background: #fdecea; }} td.fail {{ color: {FAIL_COLOUR}; font-weight: bold; }}
+td.pass {{ color: {PASS_COLOUR}; font-weight: bold; }} td.exempt, td.na {{ color: #777; }}
+tr.fail td, tr.missing td {{ background: #fdecea; }}
+td.fail, td.missing {{ color: {FAIL_COLOUR}; font-weight: bold; }}
 figure {{ display: inline-block; vertical-align: top; margin: 0 1.2em 1.2em 0; }}
 figure img.px {{ image-rendering: pixelated; max-width: none; display: block; }}
 figcaption {{ font-size: 0.85em; margin-top: 0.3em; }}
@@ -292,6 +296,8 @@ def _e(text) -> str:
 
 
 def _number(value, at_most=True) -> str:
+    if value is None:
+        return "n/a"
     if isinstance(value, (int, np.integer)):
         return str(int(value))
     return f"{value:.6f}" if not at_most else f"{value:.3g}"
@@ -333,11 +339,16 @@ def _figure_html(f) -> str:
     return "".join(parts)
 
 
+#: CSS class of a check's status where the status is no class name.
+STATUS_CLASS = {"not available": "na"}
+
+
 def _checks_html(checks) -> str:
     rows = []
     for check in checks:
-        status = "exempt" if check.exempt and not check.passed else "pass" if check.passed else "fail"
-        word = {"pass": "pass", "fail": "FAIL", "exempt": "exempt"}[status]
+        status = STATUS_CLASS.get(check.status, check.status)
+        word = {"pass": "pass", "fail": "FAIL", "exempt": "exempt", "na": "not available",
+                "missing": "NOT AVAILABLE (required)"}[status]
         note = f' title="{_e(check.exempt)}"' if check.exempt else ""
         rows.append(f'<tr class="{status}"><td>{_e(check.name)}</td><td class="num">'
                     f'{_number(check.value, check.at_most)}</td><td class="num">{"≤" if check.at_most else "≥"} '
@@ -353,13 +364,16 @@ def _table_html(rows) -> str:
 
 def _banner_html(c, checks, title) -> str:
     failed = [check for check in checks if check.failed]
+    missing = [check for check in checks if check.missing]
     size = "{} x {}".format(*c.scene.camera.size)
     opts = ", ".join(f"{key}={value}" for key, value in c.options.items())
     what = f"{_e(title)}, {size} px, {_e(opts)}; Mitsuba {_e(c.variant)}"
-    if failed:
-        head = f"{len(failed)} of {len(checks)} checks failed"
-        items = "".join(f"<li>{_e(check.failure)}</li>" for check in failed)
-        return (f'<div class="verdict fail"><div class="word">FAIL</div><div>{head}: {what}</div>'
+    if failed or missing:
+        items = "".join(f"<li>{_e(check.failure)}</li>" for check in failed + missing)
+        head = "; ".join(([f"{len(failed)} of {len(checks)} checks failed"] if failed else [])
+                         + ([f"{len(missing)} required checks had nothing to measure"] if missing else []))
+        kind, word = ("fail", "FAIL") if failed else ("na", "NOT AVAILABLE")
+        return (f'<div class="verdict {kind}"><div class="word">{word}</div><div>{head}: {what}</div>'
                 f"<ul>{items}</ul></div>")
     exempt = f"<div>radiance and falloff checks exempt: {_e(c.exemption)}</div>" if c.exemption else ""
     return (f'<div class="verdict pass"><div class="word">PASS</div><div>all {len(checks)} checks hold: '

@@ -16,7 +16,10 @@
   ``pi I_l`` for inverse-square lights, ``directional`` of irradiance ``pi I_l``, and a
   ``constant`` environment of radiance ``I_a``. Lights with no physical twin (attenuation
   other than inverse-square, Warn's spotlights) are left out; :func:`physical_gaps` names
-  them. Each light gives its own emitter (``light.twin``). With
+  them. A material Mitsuba's ``diffuse`` cannot take (``k_d`` above 1 in a channel, which
+  the textbook model allows) has no physical twin: its object keeps its shape, so it is
+  seen and casts shadows, with a black ``diffuse``; :func:`material_gaps` names them.
+  Each light gives its own emitter (``light.twin``). With
   ``transparency=True`` materials with ``k_t > 0`` are wrapped in ``mask``.
 * Closed transparent objects, ``transparency=True``: the raster's one layer, ``(1 - k_t)
   I_front + k_t e^{-a d} I_behind``. A ``mask`` on every face would apply ``k_t`` where a
@@ -75,6 +78,18 @@ def physical_gaps(scene: Scene) -> dict[int, str]:
     return {i: f"light {i}: {gap}" for i, gap in gaps.items() if gap is not None}
 
 
+def has_physical_twin(material) -> bool:
+    """Whether Mitsuba's ``diffuse`` takes the material's ``k_d`` (reflectances in [0, 1])."""
+    return bool(np.all(material.kd <= 1))
+
+
+def material_gaps(scene: Scene) -> dict[int, str]:
+    """{object index: why} for the objects whose material has no physical twin (empty: none)."""
+    return {k: f"object {o.name!r}: k_d = {o.material.kd.tolist()} exceeds 1, no physical twin (Mitsuba's "
+               "diffuse reflectance lies in [0, 1])" for k, o in enumerate(scene.objects)
+            if not has_physical_twin(o.material)}
+
+
 def check_spp(spp) -> int:
     """A positive perfect square (the stratified sampler's k x k grid)."""
     if isinstance(spp, bool) or not isinstance(spp, (int, np.integer)) or spp < 1 or int(np.sqrt(spp)) ** 2 != spp:
@@ -89,7 +104,7 @@ def to_mitsuba(scene: Scene, plugins: str = "textbook", spp: int = 1, lights=Non
     ----------
     plugins : ``"textbook"`` (the Python plugins that reproduce the raster's local model)
         or ``"physical"`` (Mitsuba's own ``diffuse``, ``point``, ``directional``, ``area``,
-        ``constant``).
+        ``constant``; objects of :func:`material_gaps` black).
     spp : samples per pixel, k*k for a k x k supersampled reference.
     lights : indices of the lights to include (default: all).
     transparency : wrap the BSDF of every material with ``k_t > 0`` in ``mask`` of opacity
@@ -169,7 +184,7 @@ def _bsdf(mi, obj, plugins, transparency):
         bsdf = {"type": "textbook", "kd": m.kd.tolist(), "ks": m.ks.tolist(), "ns": m.ns, "specular": m.specular,
                 "two_sided": obj.two_sided}
     else:
-        bsdf = {"type": "diffuse", "reflectance": rgb(m.kd)}
+        bsdf = {"type": "diffuse", "reflectance": rgb(m.kd if has_physical_twin(m) else np.zeros(3))}
         if obj.two_sided:
             bsdf = {"type": "twosided", "material": bsdf}
     if transparency and m.kt > 0:
