@@ -329,19 +329,34 @@ def exact_shading(scene, geometry, ref, shading: str) -> np.ndarray:
     return exact
 
 
+def one_surface(image) -> np.ndarray:
+    """(H, W) pixels whose colour is one surface's, sampled at the pixel centre: all of them
+    for the methods that sample centres; for a method of coverages (the A-buffer), those
+    one fragment covers wholly (elsewhere the colour is an area average, whose reference
+    is a supersampled one)."""
+    f = image.fragments
+    w, h = f.width, f.height
+    if f.coverage is None:
+        return np.ones((h, w), dtype=bool)
+    count = np.bincount(f.pixel, minlength=w * h)
+    whole = np.bincount(f.pixel, weights=f.coverage >= 1 - 1e-9, minlength=w * h)
+    return ((count == 1) & (whole == 1)).reshape(h, w)
+
+
 def comparable(scene, image, ref, shadowed: bool = False, shading: str = "phong") -> dict:
     """Masks (H, W) for the radiance comparisons.
 
     same : both see the same object and the same triangle.
     away : ``same`` and not near an id edge, nor, when the raster draws shadows
-        (``shadowed``), within a pixel of any light's reference shadow edge.
+        (``shadowed``), within a pixel of any light's reference shadow edge, and of one
+        surface (:func:`one_surface`).
     lit : every light lights the pixel (reference shadow rays, normals and contributions).
     terminator : some light grazes the surface (|N.L| <= LIT_COSINE).
     exact : (H, W, L) where the raster's ``shading`` gives each light's per-pixel term
         (:func:`exact_shading`); ``exact_all`` (H, W) where it does for every light.
     """
     same = (image.object_id == ref.object_id) & (image.face == ref.face) & (ref.object_id >= 0)
-    away = same & ~near_edges(image.object_id, ref.object_id)
+    away = same & ~near_edges(image.object_id, ref.object_id) & one_surface(image)
     if shadowed:
         for i in range(len(scene.lights)):
             away &= ~shadow_edge(ref.shadow[..., i], ref.object_id >= 0)
