@@ -1,5 +1,8 @@
-"""Shared test helpers: small scenes built in code, and a brute-force ray caster that
-serves as an independent second method for visibility."""
+"""Shared test helpers: small scenes built in code, a brute-force ray caster that serves as
+an independent second method for visibility, a camera whose projection is exact, and the
+comparisons of the shipped scenes with Mitsuba (made once per session)."""
+
+import warnings
 
 import numpy as np
 import pytest
@@ -7,6 +10,55 @@ import pytest
 import raster
 
 SCENES = sorted((__import__("pathlib").Path(__file__).parent.parent / "scenes").glob("*.toml"))
+_COMPARISONS = {}
+
+
+def sized(scene, width):
+    """The scene at ``width`` (even) by an odd height of about the same aspect: with an even
+    width and an odd height no pixel centre lies on the image's centre lines or diagonals,
+    where symmetric scenes put edges exactly through pixel centres."""
+    w, h = scene.camera.size
+    return scene.with_size((width, max(3, round(width * h / w)) | 1))
+
+
+@pytest.fixture(scope="session")
+def shipped_comparison(mitsuba_reference):
+    """``get(name, width, **options)``: :func:`validation.compare` of ``scenes/<name>`` at
+    :func:`sized` ``width`` with the render ``options``, references from the cache, made
+    once per session (the opaque methods' warning about transparent materials silenced:
+    they draw them opaque, as the reference does)."""
+    import validation
+
+    def get(name, width, **options):
+        key = (name, width, tuple(sorted(options.items())))
+        if key not in _COMPARISONS:
+            scene = sized(raster.load_scene(SCENES[0].parent / name), width)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", raster.TransparencyWarning)
+                _COMPARISONS[key] = validation.compare(scene, reference=mitsuba_reference(scene),
+                                                       physical=mitsuba_reference(scene, plugins="physical"),
+                                                       **options)
+        return _COMPARISONS[key]
+
+    return get
+
+
+#: The size and depth of :func:`exact_camera`'s images: a focal length of 32 pixels.
+EXACT_SIZE, EXACT_DEPTH = (48, 37), 32.0
+
+
+def exact_camera():
+    """A 48 x 37 camera at the origin looking down -z whose projection is exact in float64:
+    its focal length is 32 pixels, so the world point (X, Y, -32) is seen at the image
+    point (24 + X, 18.5 - Y) without rounding (:func:`exact_world`)."""
+    fov = float(2 * np.degrees(np.arctan(0.5 * EXACT_SIZE[0] / EXACT_DEPTH)))
+    return raster.Camera((0, 0, 0), (0, 0, -1), (0, 1, 0), fov, EXACT_SIZE)
+
+
+def exact_world(image_points):
+    """World points (n, 3) at depth 32 that :func:`exact_camera` sees at image points (n, 2)."""
+    p = np.asarray(image_points, dtype=np.float64)
+    return np.stack([p[:, 0] - EXACT_SIZE[0] / 2, EXACT_SIZE[1] / 2 - p[:, 1], np.full(len(p), -EXACT_DEPTH)], axis=1)
 
 
 def pixel_rays(eye, target, up, fov, size):

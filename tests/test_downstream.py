@@ -12,6 +12,7 @@ import pytest
 
 import raster
 import validation
+from validation import THRESHOLDS
 
 pytest.importorskip("mitsuba")
 
@@ -32,7 +33,8 @@ def test_a_wrong_picture_fails_naming_metric_value_threshold_object_and_report(a
         assert_matches_mitsuba(scene, scene.replace(objects=darker))
     message = str(failure.value)
     print(message)
-    assert re.search(r"radiance textbook_lit: mean relative error [0-9.e-]+ > 0\.0001", message)
+    threshold = re.escape(str(THRESHOLDS["radiance_mean"]))
+    assert re.search(rf"radiance textbook_lit: mean relative error [0-9.e-]+ > {threshold}", message)
     assert "'tall box'" in message.split("radiance furthest off on objects")[1].split(",")[0]
     report = Path(re.search(r"report: (\S+)", message).group(1))
     assert report.is_file() and report.name == "index.html"

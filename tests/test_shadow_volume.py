@@ -21,14 +21,14 @@ from raster.shadows.volume import ShadowVolumes, casters, light_facing, shadow_e
 from raster.surface import blocks
 from validation import THRESHOLDS
 
+import conftest
+
 SCENE_DIR = Path(__file__).resolve().parent.parent / "scenes"
 SCENES = sorted(p.name for p in SCENE_DIR.glob("*.toml"))
-_results = {}
 
 
 def sized(scene, width=96):
-    w, h = scene.camera.size
-    return scene.with_size((width, max(3, round(width * h / w)) | 1))
+    return conftest.sized(scene, width)
 
 
 def quiet_render(scene, **options):
@@ -39,16 +39,8 @@ def quiet_render(scene, **options):
 
 
 @pytest.fixture(params=SCENES)
-def comparison(request, mitsuba_reference):
-    name = request.param
-    if name not in _results:
-        scene = sized(raster.load_scene(SCENE_DIR / name))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", raster.TransparencyWarning)
-            _results[name] = validation.compare(scene, reference=mitsuba_reference(scene),
-                                                physical=mitsuba_reference(scene, plugins="physical"),
-                                                shadows="volume")
-    return _results[name]
+def comparison(request, shipped_comparison):
+    return shipped_comparison(request.param, 96, shadows="volume")
 
 
 def test_every_disagreement_with_mitsubas_shadow_rays_is_a_boundary_tie(comparison):

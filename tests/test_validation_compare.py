@@ -7,7 +7,6 @@ Cornell box's corners) put edges exactly through pixel centres. Those are genuin
 counted and classified by the comparison, but they are not what these tests measure.
 """
 
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -15,19 +14,12 @@ import pytest
 
 import raster
 import validation
-from raster.render import TransparencyWarning
 from validation import THRESHOLDS
+
+from conftest import sized
 
 SCENE_DIR = Path(__file__).resolve().parent.parent / "scenes"
 SCENES = sorted(SCENE_DIR.glob("*.toml"))
-_results = {}
-
-
-def sized(scene, width):
-    """The scene at ``width`` (even) by an odd height of about the same aspect."""
-    w, h = scene.camera.size
-    height = max(3, round(width * h / w)) | 1
-    return scene.with_size((width, height))
 
 
 @pytest.fixture(scope="module")
@@ -36,19 +28,10 @@ def width(mitsuba_variant):
 
 
 @pytest.fixture(params=[p.name for p in SCENES])
-def comparison(request, width, mitsuba_reference):
+def comparison(request, width, shipped_comparison):
     """The comparison of one scene (phong shading), computed once per test session. The
-    Z-buffer draws transparent scenes opaque, as Mitsuba's reference does; the raster's
-    warning about it is expected there."""
-    name = request.param
-    if name not in _results:
-        scene = sized(raster.load_scene(SCENE_DIR / name), width)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", TransparencyWarning)
-            _results[name] = validation.compare(scene, reference=mitsuba_reference(scene),
-                                                physical=mitsuba_reference(scene, plugins="physical"),
-                                                shading="phong")
-    return _results[name]
+    Z-buffer draws transparent scenes opaque, as Mitsuba's reference does."""
+    return shipped_comparison(request.param, width, shading="phong")
 
 
 def test_visibility(comparison):

@@ -28,7 +28,7 @@ from raster.shading import SHADING
 from validation import THRESHOLDS
 from validation.metrics import one_surface
 
-from conftest import plane_points
+from conftest import plane_points, sized
 
 pytest.importorskip("mitsuba")
 
@@ -40,17 +40,11 @@ SCENES = ("directional.toml", "polyhedron.toml", "spheres.toml")
 _references = {}
 
 
-def sized(name, width=48):
-    scene = raster.load_scene(SCENE_DIR / name)
-    w, h = scene.camera.size
-    return scene.with_size((width, max(3, round(width * h / w)) | 1))
-
-
 @pytest.fixture
 def references(mitsuba_reference):
     def get(name):
         if name not in _references:
-            scene = sized(name)
+            scene = sized(raster.load_scene(SCENE_DIR / name), 48)
             _references[name] = scene, mitsuba_reference(scene), mitsuba_reference(scene, plugins="physical")
         return _references[name]
 

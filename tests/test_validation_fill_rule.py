@@ -7,10 +7,10 @@ pixels (d = 1e-2, e = 0.1), samples exactly there, every such point 1e-3 pixel o
 from every edge: a hundred times its rounding. The raster, drawing the scene unmoved,
 must then see the same object at every pixel: no disagreement at all, not even a tie.
 
-The scene is built so that the raster's arithmetic is exact: the camera looks down -z
-from the origin with a focal length of 32 pixels, so a point (X, Y, -32) lands on image
-point (24 + X, 18.5 - Y) without rounding; the triangles' vertices sit on pixel centres
-and their edges run at slopes 0, 1/2, 1, 2 and vertical, through many more centres.
+The scene is built so that the raster's arithmetic is exact (``conftest.exact_camera``:
+image points are world points moved, without rounding); the triangles' vertices sit on
+pixel centres and their edges run at slopes 0, 1/2, 1, 2 and vertical, through many more
+centres.
 """
 
 import numpy as np
@@ -21,21 +21,14 @@ import validation
 from raster.geometry import prepare
 from raster.hsr import METHODS
 
+from conftest import EXACT_SIZE, exact_camera, exact_world
+
 pytest.importorskip("mitsuba")
 
-SIZE = (48, 37)
-DEPTH = 32.0                                      # the focal length in pixels: image = world exactly
-FOV = float(2 * np.degrees(np.arctan(0.5 * SIZE[0] / DEPTH)))
 NUDGE = np.array([1e-2, 1e-3])                    # (d, e d) in pixels
 #: The spokes of a fan around a pixel centre, in pixels (x right, y down): 12 triangles.
 SPOKES = [(4, 0), (4, 2), (2, 4), (0, 4), (-2, 4), (-4, 2), (-4, 0), (-4, -2), (-2, -4), (0, -4), (2, -4), (4, -2)]
 FANS = [((8, 8), 1), ((22, 8), 1), ((36, 9), 1), ((13, 27), 2), ((33, 27), 2)]   # (centre, scale)
-
-
-def world(image_points, shift=(0.0, 0.0)):
-    """World points (n, 3) at depth 32 seen at image points (n, 2) moved by ``shift`` pixels."""
-    p = np.asarray(image_points, dtype=np.float64) + shift
-    return np.stack([p[:, 0] - SIZE[0] / 2, SIZE[1] / 2 - p[:, 1], np.full(len(p), -DEPTH)], axis=1)
 
 
 def fans():
@@ -49,15 +42,15 @@ def fans():
 
 
 def scene_of(triangles, shift=(0.0, 0.0)):
-    camera = raster.Camera((0, 0, 0), (0, 0, -1), (0, 1, 0), FOV, SIZE)
-    objects = [raster.Object(f"triangle {t}", raster.Mesh(world(tri, shift), [[0, 1, 2]]))
+    """One object per image-space triangle (T, 3, 2), moved by ``shift`` pixels."""
+    objects = [raster.Object(f"triangle {t}", raster.Mesh(exact_world(tri + shift), [[0, 1, 2]]))
                for t, tri in enumerate(triangles)]
-    return raster.Scene(camera, objects, [], ambient=(0.2, 0.2, 0.2))
+    return raster.Scene(exact_camera(), objects, [], ambient=(0.2, 0.2, 0.2))
 
 
 def centres_on_edges(triangles):
     """How many (pixel centre, edge) pairs have the centre exactly on the edge's segment."""
-    ys, xs = np.mgrid[0:SIZE[1], 0:SIZE[0]] + 0.5
+    ys, xs = np.mgrid[0:EXACT_SIZE[1], 0:EXACT_SIZE[0]] + 0.5
     count = 0
     for tri in triangles:
         for a, b in zip(tri, np.roll(tri, -1, axis=0)):

@@ -157,7 +157,7 @@ def test_every_false_colour_image_has_a_colour_bar_or_a_legend(failing):
         assert 'class="bar"' in html or 'class="legend"' in html, name
     counts = re.findall(r"\((\d+) px\)", figure_html(index, "visibility.png"))
     assert sum(map(int, counts)) == SIZE[0] * SIZE[1]
-    assert "mean threshold 0.0001" in figure_html(index, "relative_error.png")
+    assert f"mean threshold {THRESHOLDS['radiance_mean']:g}" in figure_html(index, "relative_error.png")
 
 
 def test_the_relative_error_map_puts_a_ten_percent_error_at_its_place_on_the_log_scale(failing):

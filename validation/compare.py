@@ -65,8 +65,8 @@ from .translate import material_gaps, physical_gaps
 
 THRESHOLDS = {
     "id_agreement": 0.9999,            # fraction of pixels with the same object id
-    "radiance_mean": 1e-4,             # mean relative error, lit pixels away from id edges
-    "radiance_p99": 1e-3,              # 99th percentile of the same
+    "radiance_mean": 5e-6,             # mean relative error, lit pixels away from id edges
+    "radiance_p99": 4e-5,              # 99th percentile of the same
     "falloff_vs_mitsuba": 1e-4,        # max relative error along every profile
     "falloff_vs_closed_form": 1e-5,
     "shadow_agreement": 0.999,         # shadow agreement on the points that are not boundary ties
