@@ -210,7 +210,7 @@ class Comparison:
 
         def check(name, value, limit, rule, at_most, failure, exempt=None, required=True, empty=""):
             if value is None:
-                failure = f"{name}: not available ({empty}), where the scene requires it"
+                failure = f"{name}: not available ({empty})" + (", where the scene requires it" if required else "")
                 passed = False
             else:
                 passed = value <= limit if at_most else value >= limit
@@ -403,8 +403,8 @@ def compare(scene: Scene, raster_scene: Scene | None = None, *, reference=None, 
     say("metrics")
     vis = metrics.visibility(scene, geometry, geometry if raster_scene is scene else prepare(scene), image, ref)
     masks = metrics.comparable(scene, image, ref, shadowed, options["shading"])
-    if not masks["exact_all"].all():
-        seen = masks["same"]
+    seen = masks["same"]
+    if (seen & ~masks["exact_all"]).any():
         notes.append(f"shading={options['shading']!r} gives the per-pixel model only where it is one constant over "
                      "a polygon (planar polygons of k_s = 0 lit by lights at infinity): radiance compared on "
                      f"{np.count_nonzero(seen & masks['exact_all'])} of the {np.count_nonzero(seen)} pixels where "
