@@ -24,8 +24,8 @@ cross-check. ``I_l`` is a light's intensity, ``f(d)`` its attenuation.
 |                            | look-at and near plane                         |                                        |
 | one sample per pixel       | ``stratified``, ``jitter=False``, 1 spp,       | same                                   |
 | centre                     | ``box`` filter; k*k spp = k x k grid           |                                        |
-| diffuse ``k_d N.L``        | ``textbook`` BSDF, ``eval`` =                  | ``diffuse``, reflectance ``k_d``       |
-|                            | ``k_d N.L + k_s spec``                         |                                        |
+| diffuse ``k_d N.L``        | ``textbook`` BSDF, ``eval`` =                  | ``diffuse``, reflectance ``k_d``; none |
+|                            | ``k_d N.L + k_s spec``                         | for ``k_d > 1`` (named, left out)      |
 | specular ``k_s (N.H)^ns``, | ``textbook`` BSDF, ``specular`` blinn or phong | no twin: objects with ``k_s > 0`` left |
 | ``k_s (V.R)^ns``           |                                                | out                                    |
 | two-sided open surface     | ``textbook`` ``two_sided``: N flipped by the   | ``twosided`` around ``diffuse``        |
