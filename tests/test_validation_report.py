@@ -157,7 +157,7 @@ def test_every_false_colour_image_has_a_colour_bar_or_a_legend(failing):
         assert 'class="bar"' in html or 'class="legend"' in html, name
     counts = re.findall(r"\((\d+) px\)", figure_html(index, "visibility.png"))
     assert sum(map(int, counts)) == SIZE[0] * SIZE[1]
-    assert "mean threshold 0.0001" in figure_html(index, "relative_error.png")
+    assert f"mean threshold {THRESHOLDS['radiance_mean']:g}" in figure_html(index, "relative_error.png")
 
 
 def test_the_relative_error_map_puts_a_ten_percent_error_at_its_place_on_the_log_scale(failing):
@@ -269,9 +269,10 @@ def test_compare_writes_a_report_and_shows_progress_on_stderr(tmp_path, capsys):
     assert "validation:" not in capsys.readouterr().err.replace("validation: Mitsuba variant", "")
 
 
-def test_check_fails_on_a_missed_threshold(capsys):
-    # Flat shading is not what Mitsuba's interpolated normals give: radiance misses.
-    args = ["compare", str(SCENE_DIR / "spheres.toml"), "--size", "48x35", "--shading", "flat", "--quiet"]
+def test_check_fails_on_a_missed_threshold(capsys, monkeypatch):
+    # The raster meets every threshold on the shipped scenes: a radiance threshold of 0 is missed.
+    monkeypatch.setitem(THRESHOLDS, "radiance_mean", 0.0)
+    args = ["compare", str(SCENE_DIR / "spheres.toml"), "--size", "48x35", "--quiet"]
     assert main(args) == 0
     assert main(args + ["--check"]) == 1
     assert "verdict: FAIL: radiance textbook_lit" in capsys.readouterr().out
