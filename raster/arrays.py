@@ -60,7 +60,8 @@ def unit_and_length(v):
 
     Lengths whose squares overflow or underflow the float type (beyond about 1e19 or below
     1e-19 in float32) are taken again with each vector scaled by its largest component."""
-    length = np.sqrt(dot(v, v))
+    with np.errstate(over="ignore", under="ignore"):   # such lengths are taken again below
+        length = np.sqrt(dot(v, v))
     if length.size and not (length.min() >= _SHORTEST[v.dtype.char] and length.max() < np.inf):
         _robust_lengths(v, length)
     out = planar(v.shape[:-1], v.dtype)

@@ -23,7 +23,7 @@ from hypothesis import strategies as st
 import raster
 from raster import mesh
 
-QUICK = settings(max_examples=100, deadline=None, derandomize=True, database=None,
+QUICK = settings(max_examples=300, deadline=None, derandomize=True, database=None,
                  suppress_health_check=[HealthCheck.too_slow])
 MANY = settings(max_examples=1000, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
 

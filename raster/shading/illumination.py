@@ -91,7 +91,7 @@ def power(base, exponent) -> np.ndarray:
             if not k:
                 return result
             square *= square
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):      # log(0) and 0 * log(0), replaced
         return np.where(base > 0, np.exp(exponent * np.log(base)), np.where(exponent == 0, 1, 0)).astype(base.dtype)
 
 
