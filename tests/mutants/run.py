@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-COPIED = ("raster", "validation", "tests", "scenes", "pyproject.toml")
+COPIED = ("raster", "validation", "tests", "scenes", "docs", "README.md", "pyproject.toml")
 
 
 @dataclass(frozen=True)
