@@ -54,6 +54,26 @@ class SourceTriangles:
         return self.normals.astype(np.float32)
 
     @cached_property
+    def object_spheres(self) -> np.ndarray:
+        """(max object id + 1, 4) a sphere around each object's triangles: its centre (the
+        middle of their bounding box) and radius (zeros for an object without triangles)."""
+        count = int(self.object.max(initial=-1)) + 1
+        ends = np.searchsorted(self.object, np.arange(count + 1))
+        spheres = np.zeros((count, 4))
+        for o in range(count):
+            if ends[o + 1] > ends[o]:
+                vertices = self.world[ends[o]:ends[o + 1]].reshape(-1, 3)
+                centre = np.array([vertices[:, k].min() + vertices[:, k].max() for k in range(3)]) / 2
+                spheres[o] = *centre, np.sqrt(((vertices - centre) ** 2).sum(axis=1).max())
+        return spheres
+
+    @cached_property
+    def diagonal(self) -> float:
+        """The length of the diagonal of the triangles' bounding box (world units)."""
+        vertices = self.world.reshape(-1, 3)
+        return float(np.linalg.norm([np.ptp(vertices[:, k]) for k in range(3)]))
+
+    @cached_property
     def facing(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """What back-face detection reads, made once: the first vertices (3, G) and ``cross``
         (3, G) with each component stored apart, and (G,) bool: the face has an area vector."""

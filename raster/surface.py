@@ -62,18 +62,7 @@ class SurfacePoints:
     def _world(self):
         """Position and unit vector to the eye: the eye plus z times the pixel's world ray."""
         ray_x, ray_y, length = self.ray
-        dtype = self.camera_z.dtype
-        rotation, eye = self.view.rotation.astype(dtype), self.view.eye.astype(dtype)
-        position = np.empty((3, len(self)), dtype=dtype)
-        to_eye = np.empty_like(position)
-        for k in range(3):
-            world = rotation[0, k] * ray_x
-            world += rotation[1, k] * ray_y
-            world += rotation[2, k]
-            np.multiply(world, self.camera_z, out=position[k])
-            position[k] += eye[k]
-            np.divide(world, -length, out=to_eye[k])
-        return position.T, to_eye.T
+        return world_points(self.view, ray_x, ray_y, self.camera_z, length)
 
     @property
     def position(self) -> np.ndarray:
@@ -107,17 +96,30 @@ def evaluate(table, triangle, x, y) -> np.ndarray:
     return out
 
 
+def world_points(view, ray_x, ray_y, camera_z, length=None, out=None):
+    """World points (n, 3) at camera depth ``camera_z`` on the pixel rays (``ray_x``, ``ray_y``,
+    1) of camera ``view``, in the rays' float type (into ``out`` (3, n) if given); with
+    ``length`` (the rays' lengths) also the unit vectors (n, 3) to the eye."""
+    dtype = camera_z.dtype
+    rotation, eye = view.rotation.astype(dtype), view.eye.astype(dtype)
+    position = np.empty((3, len(camera_z)), dtype=dtype) if out is None else out
+    to_eye = None if length is None else np.empty_like(position)
+    for k in range(3):
+        world = rotation[0, k] * ray_x
+        world += rotation[1, k] * ray_y
+        world += rotation[2, k]
+        np.multiply(world, camera_z, out=position[k])
+        position[k] += eye[k]
+        if to_eye is not None:
+            np.divide(world, -length, out=to_eye[k])
+    return position.T, None if to_eye is None else to_eye.T
+
+
 def surface_points(geometry: Geometry, x, y, triangle, dtype=np.float32) -> SurfacePoints:
     """The visible points of image-space triangles ``triangle`` (n,) at image points ``x``, ``y`` (n,)."""
     dtype = np.dtype(dtype).type
-    planes = geometry.planes
-    z = 1 / evaluate(planes.inv_z, triangle, x, y)[0]
-    cam = geometry.view
-    # The pixel's ray in camera space is ((x - W/2) / f, (y - H/2) / f, 1).
-    ray_x = (x - 0.5 * cam.width).astype(dtype)
-    ray_x *= dtype(1.0 / cam.focal)
-    ray_y = (y - 0.5 * cam.height).astype(dtype)
-    ray_y *= dtype(1.0 / cam.focal)
+    z = _camera_z(geometry, triangle, x, y)
+    ray_x, ray_y = _rays(geometry.view, x, y, dtype)
     length = ray_x * ray_x
     length += ray_y * ray_y
     length += 1
@@ -125,8 +127,34 @@ def surface_points(geometry: Geometry, x, y, triangle, dtype=np.float32) -> Surf
     source = np.take(geometry.source, triangle, mode="clip")
     camera_z = z.astype(dtype)
     return SurfacePoints(x=x, y=y, triangle=triangle, source=source, object=np.take(geometry.object, source, mode="clip"),
-                         camera_z=camera_z, depth=camera_z * length, planes=planes,
-                         ray=(ray_x, ray_y, length), view=cam, camera_z64=z)
+                         camera_z=camera_z, depth=camera_z * length, planes=geometry.planes,
+                         ray=(ray_x, ray_y, length), view=geometry.view, camera_z64=z)
+
+
+def positions(geometry: Geometry, fragments, dtype=np.float32) -> np.ndarray:
+    """(F, 3) world points of every fragment's sample point, bit for bit as the
+    :class:`SurfacePoints` of :func:`blocks` give them."""
+    out = np.empty((3, len(fragments)), dtype=dtype)
+    for start in range(0, len(fragments), BLOCK):
+        rows = slice(start, min(start + BLOCK, len(fragments)))
+        x, y = fragments.sample_points(rows)
+        camera_z = _camera_z(geometry, fragments.triangle[rows], x, y).astype(dtype)
+        world_points(geometry.view, *_rays(geometry.view, x, y, np.dtype(dtype).type), camera_z, out=out[:, rows])
+    return out.T
+
+
+def _camera_z(geometry, triangle, x, y) -> np.ndarray:
+    """(n,) float64 camera z of image-space triangles ``triangle`` at image points (x, y): 1 over their planes' 1/z."""
+    return 1 / evaluate(geometry.planes.inv_z, triangle, x, y)[0]
+
+
+def _rays(cam, x, y, dtype):
+    """The pixel rays' camera-space x and y (z = 1) through image points (x, y): ((x - W/2) / f, (y - H/2) / f)."""
+    ray_x = (x - 0.5 * cam.width).astype(dtype)
+    ray_x *= dtype(1.0 / cam.focal)
+    ray_y = (y - 0.5 * cam.height).astype(dtype)
+    ray_y *= dtype(1.0 / cam.focal)
+    return ray_x, ray_y
 
 
 def blocks(geometry: Geometry, fragments, size: int = BLOCK, dtype=np.float32):

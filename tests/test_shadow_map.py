@@ -258,9 +258,9 @@ def test_the_orthographic_map_stores_the_planes_exact_depth():
     scene = raster.Scene(camera, [plane], [light])
     geometry = prepare(scene)
     shadows = ShadowMap(scene, geometry, get_method("zbuffer").visible(scene, geometry), map_resolution=64)
-    view = shadows._view(0, light.direction, at_infinity=True)
-    every = np.indices((view.depth.height, view.depth.width)).reshape(2, -1)
-    depth = view.depth.depth_at(*every).reshape(view.depth.height, view.depth.width)
+    view = shadows._view(0, light.direction, at_infinity=True).maps[0]
+    view.drawn()
+    depth = view.depth
     rows, cols = np.nonzero(np.isfinite(depth))
     assert len(rows) > 0.3 * depth.size
     # World points on the light's rays through the texel centres, at depth 0 along the light.
@@ -378,8 +378,8 @@ def test_the_maps_drawn_are_counted_and_only_their_windows_drawn():
 def test_a_window_gives_the_same_shadows_as_the_whole_map(monkeypatch, name, options):
     scene = _scene(name)
     windowed = raster.render(scene, shadows="map", **options)
-    whole = lambda self, u, v, depth, texel, valid: (0, 0, self.camera.width, self.camera.height)
-    monkeypatch.setattr(map_module._Perspective, "_reach", whole)
+    widen = map_module._Perspective.widen
+    monkeypatch.setattr(map_module._Perspective, "widen", lambda self, box: widen(self, (0, 0, *self.size)))
     full = raster.render(scene, shadows="map", **options)
     assert full.stats["shadow_map_texels"] > windowed.stats["shadow_map_texels"]
     assert np.array_equal(windowed.shadow, full.shadow)

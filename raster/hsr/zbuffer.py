@@ -105,8 +105,8 @@ def resolve_depth(xy, depth, width, height) -> tuple[np.ndarray, np.ndarray]:
 
 
 def depth_keys(xy, depth, width, height) -> "KeyBuffer":
-    """Z-buffer visibility's depth buffer alone, kept as keys (what a shadow map keeps): look
-    depths up with :meth:`KeyBuffer.depth_at`, which decodes only the pixels asked for."""
+    """Z-buffer visibility's depth buffer alone, kept as keys (what a shadow map draws): its
+    depths by :meth:`KeyBuffer.depths`."""
     _check(xy, depth, width, height)
     return _drawn(xy, depth, width, height)
 
@@ -163,10 +163,10 @@ class KeyBuffer:
         triangle = triangle.reshape(keys.shape)
         return (triangle, keys.view(np.float64)) if depth else triangle
 
-    def depth_at(self, rows, columns) -> np.ndarray:
-        """(n,) float64 camera z of the keys at pixels (``rows``, ``columns``) (n,) int, in the
-        image (rounded down as in :func:`resolve_depth`), inf where nothing was drawn."""
-        keys = self.keys[rows, columns]
+    def depths(self) -> np.ndarray:
+        """(H, W) float64 camera z of the keys (rounded down as in :func:`resolve_depth`), inf
+        where nothing was drawn; the keys are kept."""
+        keys = np.array(self.keys[:self.height, :self.width])
         return depthkey.depth_in_place(keys, self.layout, keys == EMPTY)
 
     def covered(self) -> tuple[np.ndarray, np.ndarray]:

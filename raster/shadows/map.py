@@ -17,10 +17,12 @@ Views, for each light sample (``LightSamples.origin``; the light is never asked 
   perspective maps around it. The outer ``k // 2 + 1`` texels on every side of a face
   (``k`` the filter's width) lie beyond its 90 degrees, so a point is looked up in the
   face of its dominant axis and all its taps lie in that face: a seam needs no
-  neighbouring face. A face is drawn when a point first needs it;
+  neighbouring face. A face's rotation is a signed permutation, so the points of every
+  face are placed in their faces together. A face is drawn when a point first needs it;
 * of a perspective map (a cube face, a spotlight's frustum) only the window is drawn that
   the taps of the render's visible points reach (texel for texel what the whole map holds
-  there), widened should another point ask;
+  there), widened should another point ask; objects whose bounding sphere lies beyond the
+  window's sides are left out of its preparation;
 * a sample at infinity (origin None): an orthographic map along the light's direction,
   fitted to the triangles the camera sees (an occluder of a visible point projects
   inside their extent). The Z-buffer interpolates ``1/z`` linearly over the image,
@@ -31,7 +33,9 @@ Views, for each light sample (``LightSamples.origin``; the light is never asked 
   and the map keeps ``d = D - 1/z'``. Its triangles get the same back-face rule, with the
   light's direction for ``V``, and need no near plane.
 
-Stored depths are float64; the Z-buffer's keys round them by less than 1e-10 relative
+The drawn windows of a view's maps are kept together as one array of float64 depths, so
+that a block of points is tested against all of them at once. The Z-buffer's keys round
+the depths by less than 1e-10 relative
 for up to a million triangles, and the points are projected in their own float type
 (float32 in shading: 6e-8 relative), both far below a bias of a texel.
 
@@ -81,11 +85,11 @@ from functools import cached_property
 import numpy as np
 
 from .. import validate
-from ..arrays import apply
+from ..arrays import apply, dot, take_columns
 from ..camera import Camera
 from ..geometry import prepare
 from ..hsr.zbuffer import depth_keys
-from ..surface import blocks
+from ..surface import positions
 
 #: The largest tan(theta) of the slope term (theta about 84 degrees); points whose geometric
 #: normal faces away from the light get it too.
@@ -127,10 +131,10 @@ class ShadowMap:
         self.bias = validate.number(map_bias, "render map_bias", low=0)
         self.slope_bias = validate.number(map_slope_bias, "render map_slope_bias", low=0)
         self.scene, self.geometry, self.fragments = scene, geometry, fragments
-        #: (G, 3) float32 geometric normals of the source triangles, on the side the camera sees.
-        self.seen_normal = (geometry.face_normal * np.where(geometry.backfacing, -1.0, 1.0)[:, None]).astype(np.float32)
-        world = scene.triangles.world.reshape(-1, 3)
-        self.diagonal = max(float(np.linalg.norm(world.max(axis=0) - world.min(axis=0))), 1e-300)
+        #: (3, G) float32 geometric normals of the source triangles, on the side the camera sees.
+        seen = geometry.face_normal * np.where(geometry.backfacing, -1.0, 1.0)[:, None]
+        self.seen_normal = np.ascontiguousarray(seen.T, dtype=np.float32)
+        self.diagonal = max(scene.triangles.diagonal, 1e-300)
         self.frustums = [light.shadow_frustum() for light in scene.lights]
         self._views = {}
         self._maps = []
@@ -147,41 +151,47 @@ class ShadowMap:
         """(n, 3) float32 every point a map may be asked about: the fragments' sample points
         and the pixel centres', as the shading stage computes them (the maps' windows)."""
         sets = [self.fragments] + ([self.fragments.centres] if self.fragments.centres is not self.fragments else [])
-        return np.concatenate([pts.position for f in sets for _, pts in blocks(self.geometry, f)] or
-                              [np.empty((0, 3), dtype=np.float32)])
+        parts = [positions(self.geometry, f) for f in sets]
+        return parts[0] if len(parts) == 1 else np.concatenate([p.T for p in parts], axis=1).T
 
     @property
     def stats(self) -> dict:
         """Maps drawn, their texels, the taps the bias decided and the transparent objects
         that occluded as opaque."""
-        drawn = [m.drawn for m in self._maps if m.drawn is not None]
-        return {"shadow_maps": len(drawn), "shadow_map_texels": sum(d.width * d.height for d in drawn),
+        drawn = [m.depth.size for m in self._maps if m.depth is not None]
+        return {"shadow_maps": len(drawn), "shadow_map_texels": sum(drawn),
                 "shadow_map_biased": self.biased_taps, "shadow_map_transparent": self.transparent}
 
     def blocked(self, light_index, samples, points, normal):
-        facing = np.einsum("snj,nj->sn", samples.direction, normal) > 0
-        cos = np.einsum("snj,nj->sn", samples.direction, self.seen_normal[points.source])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            tan = np.where(cos > 0, np.sqrt(np.maximum(1 - cos * cos, 0)) / cos, MAX_SLOPE)
-        texels = self.bias + self.slope_bias * (1 + (self.filter - 1) / 2) * np.minimum(tan, MAX_SLOPE)
-        out = np.zeros(facing.shape, dtype=np.float32)
+        seen = take_columns(self.seen_normal, points.source)
+        position = points.position
+        out = np.empty((samples.count, len(points)), dtype=np.float32)
         for s in range(samples.count):
-            for view, rows in self._groups(light_index, samples, s, np.flatnonzero(facing[s])):
-                out[s, rows] = view.blocked(points.position[rows], texels[s, rows])
+            direction = samples.direction[s]
+            facing = dot(direction, normal) > 0
+            cos = direction[:, 0] * seen[0]
+            cos += direction[:, 1] * seen[1]
+            cos += direction[:, 2] * seen[2]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tan = np.where(cos > 0, np.sqrt(np.maximum(1 - cos * cos, 0)) / cos, MAX_SLOPE)
+            texels = self.bias + self.slope_bias * (1 + (self.filter - 1) / 2) * np.minimum(tan, MAX_SLOPE)
+            for view, rows in self._groups(light_index, samples, s):
+                if rows is None:
+                    out[s] = view.blocked(position, texels, facing)
+                else:
+                    out[s, rows] = view.blocked(position[rows], texels[rows], facing[rows])
         return out
 
-    def _groups(self, light_index, samples, s, rows):
-        """(view, rows) for sample ``s`` at points ``rows``: the points grouped by the sample's origin."""
-        if len(rows) == 0:
-            return []
+    def _groups(self, light_index, samples, s):
+        """(view, rows) for sample ``s``: the points grouped by the sample's origin (rows None: all)."""
         if samples.origin is None:
             travel = -np.asarray(samples.direction[s, 0], dtype=np.float64)
-            return [(self._view(light_index, travel / np.linalg.norm(travel), at_infinity=True), rows)]
+            return [(self._view(light_index, travel / np.linalg.norm(travel), at_infinity=True), None)]
         origin = np.asarray(samples.origin[s], dtype=np.float64)
         if len(origin) == 1:
-            return [(self._view(light_index, origin[0]), rows)]
-        unique, inverse = np.unique(origin[rows], axis=0, return_inverse=True)
-        return [(self._view(light_index, o), rows[inverse.ravel() == k]) for k, o in enumerate(unique)]
+            return [(self._view(light_index, origin[0]), None)]
+        unique, inverse = np.unique(origin, axis=0, return_inverse=True)
+        return [(self._view(light_index, o), np.flatnonzero(inverse.ravel() == k)) for k, o in enumerate(unique)]
 
     def _view(self, light_index, where, at_infinity=False):
         """The map(s) of light ``light_index`` from origin ``where`` (or along ``where`` at infinity), made once."""
@@ -190,11 +200,10 @@ class ShadowMap:
             frustum = self.frustums[light_index]
             objects = self.scene.occluders(light_index)
             if at_infinity:
-                view = _Orthographic(self, where, objects)
+                view = _Along(self, where, objects)
             elif frustum is not None:
                 forward = np.asarray(frustum["target"], dtype=np.float64) - np.asarray(frustum["eye"], dtype=np.float64)
-                view = _Perspective(self, self._camera(where, forward, frustum["up"], frustum["fov"]), objects,
-                                    self.all_points)
+                view = _Frustum(self, self._camera(where, forward, frustum["up"], frustum["fov"]), objects)
             else:
                 view = _Cube(self, where, objects)
             self._views[key] = view
@@ -206,104 +215,196 @@ class ShadowMap:
         widened = 2 * np.degrees(np.arctan(np.tan(np.radians(fov) / 2) * res / (res - 2 * self.margin)))
         return Camera(eye, eye + forward, up, widened, (res, res), near=NEAR * self.diagonal)
 
-    def _test(self, depth_map, u, v, depth, bias, valid):
-        """Blocked fraction (n,) of k x k taps around image points (u, v) (finite) of a depth map
-        (``depth_at(rows, columns)``), for points at ``depth`` with ``bias`` (world units), where ``valid``."""
+    def _test(self, flat, windows, x0, y0, depth, bias, valid, inside):
+        """Blocked fraction (n,) of the k x k taps from texels (x0, y0) of points at ``depth``
+        with ``bias`` (world units), where ``valid``: the share of the taps whose stored depth
+        is nearer than ``depth - bias``. The depths are ``flat``, of the ``windows`` (offset,
+        left, top, width, height) of each point's map; taps outside them are not blocked
+        (``inside``: every valid point's taps are in its window)."""
         k = self.filter
-        height, width = depth_map.height, depth_map.width
-        x0 = np.floor(u - (k - 1) / 2).astype(np.int64)
-        y0 = np.floor(v - (k - 1) / 2).astype(np.int64)
+        count = np.zeros(len(x0), dtype=np.int64)
+        if not flat.size:
+            return count.astype(np.float64)
+        offset, left, top, width, height = windows
+        x0, y0 = x0 - left, y0 - top
         limit = depth - bias
-        count = np.zeros(len(u), dtype=np.int64)
         for dy in range(k):
             y = y0 + dy
-            rows_in = valid & (y >= 0) & (y < height)
+            rows_in = valid if inside else valid & (y >= 0) & (y < height)
+            row = y * width
+            row += offset
             for dx in range(k):
                 x = x0 + dx
-                inside = rows_in & (x >= 0) & (x < width)
-                stored = depth_map.depth_at(np.where(inside, y, 0), np.where(inside, x, 0))
-                count += inside & (stored < limit)
-                self.biased_taps += int(np.count_nonzero(inside & (stored < depth) & (stored >= limit)))
+                tap = rows_in if inside else rows_in & (x >= 0) & (x < width)
+                x += row
+                stored = np.take(flat, np.where(tap, x, 0), mode="clip")
+                count += tap & (stored < limit)
+                self.biased_taps += int(np.count_nonzero(tap & (stored < depth) & (stored >= limit)))
         return count / (k * k)
 
 
-class _DepthMap:
-    """One depth map: ``project`` puts points in it; ``depth`` (its ``depth_at(rows, columns)``
-    gives float64 depths, inf where none) is drawn on first use."""
+class _View:
+    """The depth maps of one light sample (a cube's six faces, one frustum, one orthographic
+    map) and where points fall in them. The drawn windows of every map are kept as one flat
+    float64 array (``flat``; ``table`` (5, maps): each window's offset in it, left column,
+    top row, width and height), so that the points of every map are tested together.
 
-    def __init__(self, owner):
-        self.owner, self.drawn = owner, None
+    The windows are fixed before any point asks, to the taps of every point that may ask
+    (``hint``, the owner's ``all_points``), and widened and drawn again should a point
+    outside them ask."""
+
+    def __init__(self, owner, maps, hint=None):
+        self.owner, self.maps = owner, maps
+        self.flat, self.table = np.empty(0), np.zeros((5, len(maps)), dtype=np.int64)
+        if hint is not None and len(hint):
+            index, x0, y0, _, _, valid = self._taps(hint)
+            for m, box in self._reach(index, x0, y0, valid).items():
+                maps[m].widen(box)
+            self._gather()
+
+    def locate(self, points):
+        """(map, u, v, z, texel, valid): per point (n, 3) the map it is looked up in ((n,)
+        int, or None with one map), its map coordinates, depth, texel size (world units) and
+        whether it lies beyond the near plane."""
+        raise NotImplementedError
+
+    def _taps(self, points):
+        """(map, x0, y0, z, texel, valid): the first of each point's k x k taps (map texels)."""
+        index, u, v, z, texel, valid = self.locate(points)
+        k = self.owner.filter
+        return index, np.floor(u - (k - 1) / 2).astype(np.int64), np.floor(v - (k - 1) / 2).astype(np.int64), z, \
+            texel, valid
+
+    def blocked(self, points, texels, facing):
+        """Blocked fraction (n,) at world points (n, 3) whose bias is ``texels`` texels, 0 where not ``facing``."""
+        index, x0, y0, depth, texel, valid = self._taps(points)
+        valid &= facing
+        inside = self._inside(index, x0, y0)
+        every = bool(np.all(inside | ~valid))
+        changed = False
+        if not every:
+            for m, box in self._reach(index, x0, y0, valid & ~inside, beyond_windows=True).items():
+                self.maps[m].widen(box)
+                changed = True
+        for m in self._asked(index, valid):
+            changed |= self.maps[m].drawn()
+        if changed:
+            self._gather()
+            if not every:
+                every = bool(np.all(self._inside(index, x0, y0) | ~valid))
+        return self.owner._test(self.flat, self._windows(index), x0, y0, depth, texel * texels, valid, every)
+
+    def _asked(self, index, valid):
+        """The maps not drawn yet that valid points are looked up in."""
+        pending = [m for m, depth_map in enumerate(self.maps) if depth_map.depth is None]
+        if not pending:
+            return []
+        if index is None:
+            return pending if valid.any() else []
+        counts = np.bincount(index[valid], minlength=len(self.maps))
+        return [m for m in pending if counts[m]]
+
+    def _windows(self, index):
+        """The window (offset, left, top, width, height) of each point's map (arrays, or scalars with one map)."""
+        return tuple(self.table[:, 0]) if index is None else take_columns(self.table, index)
+
+    def _inside(self, index, x0, y0) -> np.ndarray:
+        """(n,) whether all k x k taps from (x0, y0) lie in the window of the point's map."""
+        k, (_, left, top, width, height) = self.owner.filter, self._windows(index)
+        x, y = x0 - left, y0 - top
+        return (x >= 0) & (x <= width - k) & (y >= 0) & (y <= height - k)
+
+    def _reach(self, index, x0, y0, valid, beyond_windows=False):
+        """{map: (x0, y0, x1, y1)}: the texels of each map, clipped to it, that the taps from
+        (x0, y0) of the valid points reach (``beyond_windows``: only where they leave its window)."""
+        k, reach = self.owner.filter, {}
+        for m, depth_map in enumerate(self.maps):
+            rows = valid if index is None else valid & (index == m)
+            if not rows.any():
+                continue
+            width, height = depth_map.size
+            xs, ys = x0[rows], y0[rows]
+            box = tuple(int(b) for b in (np.clip(xs.min(), 0, width), np.clip(ys.min(), 0, height),
+                                         np.clip(xs.max() + k, 0, width), np.clip(ys.max() + k, 0, height)))
+            if box[0] < box[2] and box[1] < box[3] and not (beyond_windows and _inside(box, depth_map.window)):
+                reach[m] = box
+        return reach
+
+    def _gather(self):
+        """``table`` from the maps' windows, ``flat`` from the drawn ones."""
+        windows = [m.window or (0, 0, 0, 0) for m in self.maps]
+        sizes = [0 if m.depth is None else m.depth.size for m in self.maps]
+        self.table = np.array([np.cumsum([0] + sizes[:-1]), [w[0] for w in windows], [w[1] for w in windows],
+                               [w[2] - w[0] for w in windows], [w[3] - w[1] for w in windows]], dtype=np.int64)
+        self.flat = np.concatenate([m.depth.ravel() for m in self.maps if m.depth is not None] or [np.empty(0)])
+
+
+class _Map:
+    """One depth map of ``size`` (width, height) texels, of which the ``window`` (x0, y0, x1,
+    y1; x1 and y1 excluded) is drawn when a point is first looked up in it: ``depth``
+    (window height, width) float64, inf where no surface is; None until drawn."""
+
+    def __init__(self, owner, size):
+        self.owner, self.size = owner, size
+        self.window = self.depth = None
         owner._maps.append(self)
 
-    @property
-    def depth(self) -> np.ndarray:
-        if self.drawn is None:
-            self.drawn = self.draw()
-        return self.drawn
+    def widen(self, box):
+        """Take in the texels ``box`` (x0, y0, x1, y1); a map drawn already is drawn again."""
+        self.window = box if self.window is None else _union(box, self.window)
+        if self.depth is not None:
+            self.depth = self.draw()
 
-    def blocked(self, points, texels):
-        """Blocked fraction (n,) at world points (n, 3) whose bias is ``texels`` texels."""
-        u, v, depth, texel, valid = self.project(points)
-        return self.owner._test(self.depth, u, v, depth, texel * texels, valid)
+    def drawn(self) -> bool:
+        """Draw the window if it is not yet; whether it was drawn now."""
+        if self.depth is not None or self.window is None:
+            return False
+        self.depth = self.draw()
+        return True
 
 
-class _Perspective(_DepthMap):
-    """A perspective map: camera z of the nearest surface at each texel centre, inf where none.
+class _Perspective(_Map):
+    """A perspective map: camera z of the nearest surface at each texel centre. The Z-buffer
+    draws its window as the whole map would be drawn, texel for texel (its triangles shifted
+    by whole texels)."""
 
-    Only a window of it is drawn: the texels that the taps of ``hint`` points (n, 3) reach
-    (all the points that may ask, so that it is drawn once), widened and drawn again should
-    a point outside ask. The Z-buffer draws the window as the whole map would be drawn,
-    texel for texel (its triangles shifted by whole texels)."""
-
-    def __init__(self, owner, camera, objects, hint=None):
-        super().__init__(owner)
+    def __init__(self, owner, camera, objects):
+        super().__init__(owner, camera.size)
         self.camera, self.objects = camera, objects
-        self.window = None                  # (x0, y0, x1, y1) texels drawn, x1 and y1 excluded
-        self.hint = None if hint is None or len(hint) == 0 else self._reach(*self.project(hint))
-
-    @property
-    def depth(self):
-        return self.drawn
-
-    def blocked(self, points, texels):
-        u, v, depth, texel, valid = self.project(points)
-        need = self._reach(u, v, depth, texel, valid)
-        if need is None:
-            return np.zeros(len(points))
-        if self.window is None or not _inside(need, self.window):
-            self.window = _union(need, self.hint, self.window)
-            self.drawn = self.draw()
-        x0, y0 = self.window[:2]
-        return self.owner._test(self.drawn, u - x0, v - y0, depth, texel * texels, valid)
-
-    def _reach(self, u, v, depth, texel, valid):
-        """The texels (x0, y0, x1, y1) that the filter's taps around the valid (u, v) reach, in
-        the map; None where none does."""
-        k, res = self.owner.filter, self.camera.width
-        u, v = u[valid], v[valid]
-        if len(u) == 0:
-            return None
-        low = np.floor(np.array([u.min(), v.min()]) - (k - 1) / 2)
-        high = np.floor(np.array([u.max(), v.max()]) - (k - 1) / 2) + k
-        x0, y0 = np.clip(low, 0, res).astype(int)
-        x1, y1 = np.clip(high, 0, res).astype(int)
-        return None if x0 >= x1 or y0 >= y1 else (x0, y0, x1, y1)
 
     def draw(self):
         cam, (x0, y0, x1, y1) = self.camera, self.window
-        geometry = prepare(self.owner.scene, cam, objects=self.objects)
+        geometry = prepare(self.owner.scene, cam, objects=self.objects & self._reaching())
         x, y = geometry.xy[..., 0], geometry.xy[..., 1]
         # the triangles whose bounds reach the window (the others cover none of its texel centres)
-        near = (x.max(axis=1) > x0) & (x.min(axis=1) < x1) & (y.max(axis=1) > y0) & (y.min(axis=1) < y1)
+        near = (np.maximum(np.maximum(x[:, 0], x[:, 1]), x[:, 2]) > x0) & \
+               (np.minimum(np.minimum(x[:, 0], x[:, 1]), x[:, 2]) < x1) & \
+               (np.maximum(np.maximum(y[:, 0], y[:, 1]), y[:, 2]) > y0) & \
+               (np.minimum(np.minimum(y[:, 0], y[:, 1]), y[:, 2]) < y1)
         xy = geometry.xy[near] - (x0, y0)
-        return depth_keys(xy, geometry.depth[near], x1 - x0, y1 - y0)
+        return depth_keys(xy, geometry.depth[near], x1 - x0, y1 - y0).depths()
+
+    def _reaching(self) -> np.ndarray:
+        """(O,) bool: False for the objects whose bounding sphere lies wholly beyond the near
+        plane and beyond one side of the window (by a texel): none of their triangles reaches a
+        texel of it. (Objects that reach the near plane are kept: the clipping plane depends on them.)"""
+        cam, (x0, y0, x1, y1) = self.camera, self.window
+        spheres = self.owner.scene.triangles.object_spheres
+        centre, radius = cam.to_camera(spheres[:, :3]), spheres[:, 3]
+        f, half_w, half_h = cam.focal, 0.5 * cam.width, 0.5 * cam.height
+        # inward normals of the planes through the eye at the window's sides, a texel out
+        sides = np.array([[f, 0, half_w - x0 + 1], [-f, 0, x1 + 1 - half_w], [0, f, half_h - y0 + 1],
+                          [0, -f, y1 + 1 - half_h]])
+        beyond = (centre @ sides.T < -radius[:, None] * np.linalg.norm(sides, axis=1)).any(axis=1)
+        reaching = np.ones(len(self.objects), dtype=bool)
+        reaching[:len(spheres)] = ~(beyond & (centre[:, 2] - radius >= cam.near))
+        return reaching
 
     def project(self, points):
         """Map coordinates (u, v), camera z, the texel size there (world units) and whether the
         point lies beyond the near plane, for points (n, 3), in their float type."""
         cam, dtype = self.camera, points.dtype
         offset = [points[:, j] - dtype.type(cam.eye[j]) for j in range(3)]
-        # camera coordinates: a cube face's rotation is a signed permutation, so skip its zeros
         c = []
         for row in cam.rotation:
             terms = [(offset[j], dtype.type(r)) for j, r in enumerate(row) if r != 0]
@@ -311,64 +412,84 @@ class _Perspective(_DepthMap):
             for term, r in terms[1:]:
                 value += term * r
             c.append(value)
-        z = c[2]
-        valid = z > cam.near
-        scale = dtype.type(cam.focal) / np.where(valid, z, 1)
-        u = c[0] * scale
-        u += dtype.type(0.5 * cam.width)
-        v = c[1] * scale
-        v += dtype.type(0.5 * cam.height)
-        return u, v, z, z / dtype.type(cam.focal), valid
+        return _image(cam, dtype, *c)
+
+
+def _image(cam, dtype, x, y, z):
+    """Map coordinates, z, texel size and validity of camera-space points (x, y, z) of a perspective map."""
+    valid = z > cam.near
+    scale = dtype.type(cam.focal) / np.where(valid, z, 1)
+    u = x * scale
+    u += dtype.type(0.5 * cam.width)
+    v = y * scale
+    v += dtype.type(0.5 * cam.height)
+    return u, v, z, z / dtype.type(cam.focal), valid
 
 
 def _inside(inner, outer) -> bool:
-    return outer[0] <= inner[0] and outer[1] <= inner[1] and inner[2] <= outer[2] and inner[3] <= outer[3]
+    return outer is not None and outer[0] <= inner[0] and outer[1] <= inner[1] and inner[2] <= outer[2] \
+        and inner[3] <= outer[3]
 
 
 def _union(*windows):
-    given = [w for w in windows if w is not None]
-    return (min(w[0] for w in given), min(w[1] for w in given), max(w[2] for w in given), max(w[3] for w in given))
+    return (min(w[0] for w in windows), min(w[1] for w in windows), max(w[2] for w in windows),
+            max(w[3] for w in windows))
 
 
-class _Cube:
-    """Six perspective maps of 90 degrees (and a margin) around ``origin``, one per axis direction."""
+class _Frustum(_View):
+    """A light's own frustum (a spotlight's): one perspective map."""
+
+    def __init__(self, owner, camera, objects):
+        super().__init__(owner, [_Perspective(owner, camera, objects)], owner.all_points)
+
+    def locate(self, points):
+        return (None, *self.maps[0].project(points))
+
+
+class _Cube(_View):
+    """Six perspective maps of 90 degrees (and a margin) around ``origin``, one per axis
+    direction; a point is looked up in the face of its dominant axis. A face's rotation is a
+    signed permutation, so a point's camera coordinates in its face are its own coordinates
+    from the origin, reordered and signed (opposite faces read the same axes): every face at once."""
 
     def __init__(self, owner, origin, objects):
         self.origin = origin
-        hint = owner.all_points
-        face = self._faces_of(hint)
-        order = np.argsort(face, kind="stable")
-        ends = np.cumsum(np.bincount(face, minlength=6))
-        self.faces = [_Perspective(owner, owner._camera(origin, np.array(axis, float), up, 90.0), objects,
-                                   hint[order[(ends[f - 1] if f else 0):ends[f]]]) for f, (axis, up) in enumerate(CUBE)]
+        faces = [_Perspective(owner, owner._camera(origin, np.array(axis, float), up, 90.0), objects)
+                 for axis, up in CUBE]
+        rotation = np.array([f.camera.rotation for f in faces])                  # (6, 3, 3)
+        assert np.array_equal(np.abs(rotation).sum(axis=2), np.ones((6, 3)))      # one +-1 per row
+        #: (6, 3) per face and camera axis: the world axis it reads and its sign
+        self.axis, self.sign = np.argmax(np.abs(rotation), axis=2), rotation.sum(axis=2)
+        assert np.array_equal(self.axis[0::2], self.axis[1::2])
+        super().__init__(owner, faces, owner.all_points)
 
-    def _faces_of(self, points) -> np.ndarray:
-        """(n,) int8 the face of each point: that of its dominant axis from the origin."""
-        x, y, z = (points[:, k] - points.dtype.type(self.origin[k]) for k in range(3))
-        ax, ay, az = np.abs(x), np.abs(y), np.abs(z)
-        along_x, along_y = (ax >= ay) & (ax >= az), (ay > ax) & (ay >= az)
-        return np.where(along_x, x < 0, np.where(along_y, 2 + (y < 0), 4 + (z < 0))).astype(np.int8)
+    def locate(self, points):
+        dtype = points.dtype
+        d = [points[:, k] - dtype.type(self.origin[k]) for k in range(3)]
+        a = [np.abs(c) for c in d]
+        along = [(a[0] >= a[1]) & (a[0] >= a[2]), (a[1] > a[0]) & (a[1] >= a[2])]
+        along.append(~(along[0] | along[1]))
+        negative = (along[0] & (d[0] < 0)) | (along[1] & (d[1] < 0)) | (along[2] & (d[2] < 0))
+        face = along[1].view(np.int8) * np.int8(2)
+        face += along[2].view(np.int8) * np.int8(4)
+        face += negative.view(np.int8)
+        face = face.astype(np.intp)
+        x, y, z = (self._camera_axis(k, d, along, face) for k in range(3))
+        return (face, *_image(self.maps[0].camera, dtype, x, y, z))
 
-    def blocked(self, points, texels):
-        face = self._faces_of(points)
-        order = np.argsort(face, kind="stable")            # the points face by face
-        ends = np.cumsum(np.bincount(face, minlength=6))
-        points, texels = points[order], texels[order]
-        by_face = np.empty(len(points))
-        for f in np.flatnonzero(np.diff(ends, prepend=0)):
-            part = slice(ends[f - 1] if f else 0, ends[f])
-            by_face[part] = self.faces[f].blocked(points[part], texels[part])
-        out = np.empty(len(points))
-        out[order] = by_face
-        return out
+    def _camera_axis(self, k, d, along, face):
+        """Camera coordinate ``k`` of each point in its face: the world coordinate its face reads, signed."""
+        read = [d[self.axis[2 * a, k]] for a in range(3)]
+        value = np.where(along[0], read[0], np.where(along[1], read[1], read[2]))
+        value *= np.take(self.sign[:, k].astype(value.dtype), face)
+        return value
 
 
-class _Orthographic(_DepthMap):
+class _Orthographic(_Map):
     """An orthographic map along ``travel`` (unit, the way the light goes), fitted to the triangles
-    the camera sees: depth ``d`` along ``travel`` of the nearest surface per texel, inf where none."""
+    the camera sees: depth ``d`` along ``travel`` of the nearest surface per texel."""
 
     def __init__(self, owner, travel, objects):
-        super().__init__(owner)
         self.objects = objects
         #: rows: the map's x, y axes and the light's direction (a look-at frame).
         self.frame = Camera((0, 0, 0), travel, np.eye(3)[np.argmin(np.abs(travel))]).rotation
@@ -382,17 +503,20 @@ class _Orthographic(_DepthMap):
         inner = owner.resolution - 2 * owner.margin
         self.scale = inner / max(float(extent.max()), 1e-12 * owner.diagonal)
         width, height = np.minimum(np.ceil(extent * self.scale), inner).astype(int) + 2 * owner.margin
-        self.shape = (int(height), int(width))
+        super().__init__(owner, (int(width), int(height)))
         self.far = float((owner.scene.triangles.world.reshape(-1, 3) @ self.frame[2]).max()) + owner.diagonal
 
     def draw(self):
+        """The whole map (its window is all of it): ``d = D - 1/z'`` from the Z-buffer's depths z'."""
         tri = self.owner.scene.triangles
         v_dot_n = tri.cross @ self.frame[2]
         keep = np.any(tri.cross != 0, axis=1) & (v_dot_n != 0) & ((v_dot_n < 0) | tri.two_sided)
         keep &= self.objects[tri.object]
         c = apply(self.frame, tri.world[keep])
         xy = (c[..., :2] - self.low) * self.scale + self.owner.margin
-        return _AlongLight(depth_keys(xy, 1.0 / (self.far - c[..., 2]), self.shape[1], self.shape[0]), self.far)
+        z = depth_keys(xy, 1.0 / (self.far - c[..., 2]), *self.size).depths()
+        with np.errstate(divide="ignore"):
+            return np.where(np.isinf(z), np.inf, self.far - 1.0 / z)
 
     def project(self, points):
         c = apply(self.frame, points)
@@ -400,14 +524,14 @@ class _Orthographic(_DepthMap):
         return u, v, c[:, 2], np.full(len(c), 1.0 / self.scale), np.ones(len(c), dtype=bool)
 
 
-class _AlongLight:
-    """An orthographic map's depths ``d = D - 1/z'`` from the Z-buffer's keys of ``z'``."""
+class _Along(_View):
+    """A light at infinity: one orthographic map, drawn whole."""
 
-    def __init__(self, keys, far):
-        self.keys, self.far = keys, far
-        self.width, self.height = keys.width, keys.height
+    def __init__(self, owner, travel, objects):
+        ortho = _Orthographic(owner, travel, objects)
+        super().__init__(owner, [ortho])
+        ortho.window = (0, 0, *ortho.size)
+        self._gather()
 
-    def depth_at(self, rows, columns) -> np.ndarray:
-        z = self.keys.depth_at(rows, columns)
-        with np.errstate(divide="ignore"):
-            return np.where(np.isinf(z), np.inf, self.far - 1.0 / z)
+    def locate(self, points):
+        return (None, *self.maps[0].project(points))
