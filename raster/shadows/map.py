@@ -89,7 +89,7 @@ from ..arrays import apply, dot, take_columns
 from ..camera import Camera
 from ..geometry import prepare
 from ..hsr.zbuffer import depth_keys
-from ..surface import positions
+from ..surface import BLOCK, positions
 
 #: The largest tan(theta) of the slope term (theta about 84 degrees); points whose geometric
 #: normal faces away from the light get it too.
@@ -215,18 +215,17 @@ class ShadowMap:
         widened = 2 * np.degrees(np.arctan(np.tan(np.radians(fov) / 2) * res / (res - 2 * self.margin)))
         return Camera(eye, eye + forward, up, widened, (res, res), near=NEAR * self.diagonal)
 
-    def _test(self, flat, windows, x0, y0, depth, bias, valid, inside):
-        """Blocked fraction (n,) of the k x k taps from texels (x0, y0) of points at ``depth``
-        with ``bias`` (world units), where ``valid``: the share of the taps whose stored depth
-        is nearer than ``depth - bias``. The depths are ``flat``, of the ``windows`` (offset,
-        left, top, width, height) of each point's map; taps outside them are not blocked
+    def _test(self, flat, window, x0, y0, depth, bias, valid, inside):
+        """Blocked fraction (n,) of the k x k taps from texels (x0, y0) of the points' windows,
+        of points at ``depth`` with ``bias`` (world units), where ``valid``: the share of the
+        taps whose stored depth is nearer than ``depth - bias``. The depths are ``flat``; each
+        point's ``window`` (offset in ``flat``, width, height); taps outside it are not blocked
         (``inside``: every valid point's taps are in its window)."""
         k = self.filter
         count = np.zeros(len(x0), dtype=np.int64)
         if not flat.size:
             return count.astype(np.float64)
-        offset, left, top, width, height = windows
-        x0, y0 = x0 - left, y0 - top
+        offset, width, height = window
         limit = depth - bias
         for dy in range(k):
             y = y0 + dy
@@ -257,9 +256,10 @@ class _View:
         self.owner, self.maps = owner, maps
         self.flat, self.table = np.empty(0), np.zeros((5, len(maps)), dtype=np.int64)
         if hint is not None and len(hint):
-            index, x0, y0, _, _, valid = self._taps(hint)
-            for m, box in self._reach(index, x0, y0, valid).items():
-                maps[m].widen(box)
+            for start in range(0, len(hint), BLOCK):              # in blocks: the temporaries stay in cache
+                index, x0, y0, _, _, valid = self._taps(hint[start:start + BLOCK])
+                for m, box in self._reach(index, x0, y0, valid).items():
+                    maps[m].widen(box)
             self._gather()
 
     def locate(self, points):
@@ -279,7 +279,7 @@ class _View:
         """Blocked fraction (n,) at world points (n, 3) whose bias is ``texels`` texels, 0 where not ``facing``."""
         index, x0, y0, depth, texel, valid = self._taps(points)
         valid &= facing
-        inside = self._inside(index, x0, y0)
+        window, x, y, inside = self._inside(index, x0, y0)
         every = bool(np.all(inside | ~valid))
         changed = False
         if not every:
@@ -290,9 +290,9 @@ class _View:
             changed |= self.maps[m].drawn()
         if changed:
             self._gather()
-            if not every:
-                every = bool(np.all(self._inside(index, x0, y0) | ~valid))
-        return self.owner._test(self.flat, self._windows(index), x0, y0, depth, texel * texels, valid, every)
+            window, x, y, inside = self._inside(index, x0, y0)
+            every = bool(np.all(inside | ~valid))
+        return self.owner._test(self.flat, window, x, y, depth, texel * texels, valid, every)
 
     def _asked(self, index, valid):
         """The maps not drawn yet that valid points are looked up in."""
@@ -304,15 +304,12 @@ class _View:
         counts = np.bincount(index[valid], minlength=len(self.maps))
         return [m for m in pending if counts[m]]
 
-    def _windows(self, index):
-        """The window (offset, left, top, width, height) of each point's map (arrays, or scalars with one map)."""
-        return tuple(self.table[:, 0]) if index is None else take_columns(self.table, index)
-
-    def _inside(self, index, x0, y0) -> np.ndarray:
-        """(n,) whether all k x k taps from (x0, y0) lie in the window of the point's map."""
-        k, (_, left, top, width, height) = self.owner.filter, self._windows(index)
-        x, y = x0 - left, y0 - top
-        return (x >= 0) & (x <= width - k) & (y >= 0) & (y <= height - k)
+    def _inside(self, index, x0, y0):
+        """The window (offset, width, height) of each point's map (arrays, or scalars with one
+        map), the first taps (x0, y0) relative to it, and (n,) whether all k x k taps lie in it."""
+        offset, left, top, width, height = tuple(self.table[:, 0]) if index is None else take_columns(self.table, index)
+        k, x, y = self.owner.filter, x0 - left, y0 - top
+        return (offset, width, height), x, y, (x >= 0) & (x <= width - k) & (y >= 0) & (y <= height - k)
 
     def _reach(self, index, x0, y0, valid, beyond_windows=False):
         """{map: (x0, y0, x1, y1)}: the texels of each map, clipped to it, that the taps from
@@ -350,7 +347,8 @@ class _Map:
         owner._maps.append(self)
 
     def widen(self, box):
-        """Take in the texels ``box`` (x0, y0, x1, y1); a map drawn already is drawn again."""
+        """Take in the texels ``box`` (x0, y0, x1, y1); a map drawn already is drawn again (so
+        windows are fixed before drawing)."""
         self.window = box if self.window is None else _union(box, self.window)
         if self.depth is not None:
             self.depth = self.draw()
@@ -474,7 +472,8 @@ class _Cube(_View):
         face += along[2].view(np.int8) * np.int8(4)
         face += negative.view(np.int8)
         face = face.astype(np.intp)
-        x, y, z = (self._camera_axis(k, d, along, face) for k in range(3))
+        x, y = (self._camera_axis(k, d, along, face) for k in range(2))
+        z = np.maximum(np.maximum(a[0], a[1]), a[2])        # the face's forward axis: the dominant one, signed
         return (face, *_image(self.maps[0].camera, dtype, x, y, z))
 
     def _camera_axis(self, k, d, along, face):
