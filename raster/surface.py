@@ -37,6 +37,8 @@ class SurfacePoints:
     triangle, source : (n,) int64 image-space and source triangle; object : (n,) int32.
     camera_z, depth : (n,) camera z and distance from the eye, in the float type of the
         block; camera_z64 : (n,) camera z in float64 (for depth comparisons).
+    origin : the fragments and their rows (a slice) these points are, where :func:`blocks`
+        made them (None elsewhere).
     Made on first use: position, to_eye : (n, 3) world point and unit vector to
         the eye; bary : (n, 3) barycentrics in the source triangle; normal : (n, 3) the
         interpolated, renormalised vertex normal, turned towards the eye on two-sided faces
@@ -54,6 +56,7 @@ class SurfacePoints:
     ray: tuple = field(repr=False)          # the pixels' camera-space rays (x, y; z = 1) and their lengths
     view: object = field(repr=False)
     camera_z64: np.ndarray = field(repr=False)     # camera z in float64
+    origin: tuple | None = field(default=None, repr=False)     # (fragments, rows) the points are, from blocks()
 
     def __len__(self):
         return len(self.triangle)
@@ -162,4 +165,6 @@ def blocks(geometry: Geometry, fragments, size: int = BLOCK, dtype=np.float32):
     for start in range(0, len(fragments), size):
         rows = slice(start, min(start + size, len(fragments)))
         x, y = fragments.sample_points(rows)
-        yield rows, surface_points(geometry, x, y, fragments.triangle[rows], dtype)
+        points = surface_points(geometry, x, y, fragments.triangle[rows], dtype)
+        points.origin = (fragments, rows)
+        yield rows, points

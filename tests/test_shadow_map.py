@@ -385,6 +385,21 @@ def test_a_window_gives_the_same_shadows_as_the_whole_map(monkeypatch, name, opt
     assert np.array_equal(windowed.shadow, full.shadow)
 
 
+@pytest.mark.parametrize("name, options", [("shadow_box", {}), ("contact", {"map_filter": 3}), ("slats", {}),
+                                           ("area", {"map_resolution": 256})])
+@pytest.mark.parametrize("hsr", ["zbuffer", "abuffer"])
+def test_points_placed_once_give_the_shadows_of_points_placed_at_each_look_up(monkeypatch, name, options, hsr):
+    scene = _scene(name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        placed = raster.render(scene, hsr=hsr, shadows="map", **options)
+        monkeypatch.setattr(map_module.ShadowMap, "_rows", lambda self, points: None)
+        again = raster.render(scene, hsr=hsr, shadows="map", **options)
+    assert placed.stats["shadow_map_biased"] == again.stats["shadow_map_biased"]
+    assert np.array_equal(placed.shadow, again.shadow) and np.array_equal(placed.rgb, again.rgb)
+    assert placed.shadow.any()
+
+
 @pytest.mark.parametrize("options, message", [
     ({"map_resolution": 0}, "render map_resolution"), ({"map_resolution": 256.0}, "render map_resolution"),
     ({"map_bias": -1}, "render map_bias"), ({"map_slope_bias": float("nan")}, "render map_slope_bias"),

@@ -34,7 +34,9 @@ Views, for each light sample (``LightSamples.origin``; the light is never asked 
   light's direction for ``V``, and need no near plane.
 
 The drawn windows of a view's maps are kept together as one array of float64 depths, so
-that a block of points is tested against all of them at once. The Z-buffer's keys round
+that a block of points is tested against all of them at once; the render's visible points
+are placed in a view once, when its windows are fixed, and a block of them is then looked
+up where it was placed (within ``PLACEMENT_BYTES`` per render; beyond, at each look-up). The Z-buffer's keys round
 the depths by less than 1e-10 relative
 for up to a million triangles, and the points are projected in their own float type
 (float32 in shading: 6e-8 relative), both far below a bias of a texel.
@@ -80,6 +82,7 @@ map (beyond a frustum) or nearer the light than its near plane are not blocked.
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
@@ -96,6 +99,8 @@ from ..surface import BLOCK, positions
 MAX_SLOPE = 10.0
 #: Near plane of the light's perspective views, relative to the scene's bounding-box diagonal.
 NEAR = 1e-5
+#: Bytes a render keeps for the views' placements of the visible points (about 18 per point and view).
+PLACEMENT_BYTES = 1 << 26
 #: Cube faces: (view axis, up).
 CUBE = (((1, 0, 0), (0, 1, 0)), ((-1, 0, 0), (0, 1, 0)), ((0, 1, 0), (0, 0, 1)), ((0, -1, 0), (0, 0, 1)),
         ((0, 0, 1), (0, 1, 0)), ((0, 0, -1), (0, 1, 0)))
@@ -138,6 +143,8 @@ class ShadowMap:
         self.frustums = [light.shadow_frustum() for light in scene.lights]
         self._views = {}
         self._maps = []
+        #: bytes left for the views' placements of ``all_points`` (beyond: placed at each look-up)
+        self.room = PLACEMENT_BYTES
         self.biased_taps = 0
         transparent = [o.name for o in scene.objects if o.material.kt > 0]
         self.transparent = len(transparent)
@@ -177,7 +184,7 @@ class ShadowMap:
             texels = self.bias + self.slope_bias * (1 + (self.filter - 1) / 2) * np.minimum(tan, MAX_SLOPE)
             for view, rows in self._groups(light_index, samples, s):
                 if rows is None:
-                    out[s] = view.blocked(position, texels, facing)
+                    out[s] = view.blocked(position, texels, facing, self._rows(points))
                 else:
                     out[s, rows] = view.blocked(position[rows], texels[rows], facing[rows])
         return out
@@ -215,52 +222,81 @@ class ShadowMap:
         widened = 2 * np.degrees(np.arctan(np.tan(np.radians(fov) / 2) * res / (res - 2 * self.margin)))
         return Camera(eye, eye + forward, up, widened, (res, res), near=NEAR * self.diagonal)
 
-    def _test(self, flat, window, x0, y0, depth, bias, valid, inside):
-        """Blocked fraction (n,) of the k x k taps from texels (x0, y0) of the points' windows,
-        of points at ``depth`` with ``bias`` (world units), where ``valid``: the share of the
-        taps whose stored depth is nearer than ``depth - bias``. The depths are ``flat``; each
-        point's ``window`` (offset in ``flat``, width, height); taps outside it are not blocked
-        (``inside``: every valid point's taps are in its window)."""
+    def _test(self, flat, first, stride, depth, bias, valid, bounds=None):
+        """Blocked fraction (n,) of each point's k x k taps, at ``flat[first + dy stride + dx]``
+        (``stride`` the width of the point's window), for points at ``depth`` with ``bias``
+        (world units), where ``valid``: the share of the taps whose stored depth is nearer than
+        ``depth - bias``. ``bounds`` (x, y, width, height): the first taps' columns and rows in
+        their windows and the windows' sizes, where a point's taps may leave its window (those
+        are not blocked); None where every valid point's taps lie in it."""
         k = self.filter
-        count = np.zeros(len(x0), dtype=np.int64)
+        count = np.zeros(len(first), dtype=np.int64)
         if not flat.size:
             return count.astype(np.float64)
-        offset, width, height = window
         limit = depth - bias
         for dy in range(k):
-            y = y0 + dy
-            rows_in = valid if inside else valid & (y >= 0) & (y < height)
-            row = y * width
-            row += offset
+            rows_in = valid if bounds is None else valid & (bounds[1] + dy >= 0) & (bounds[1] + dy < bounds[3])
             for dx in range(k):
-                x = x0 + dx
-                tap = rows_in if inside else rows_in & (x >= 0) & (x < width)
-                x += row
-                stored = np.take(flat, np.where(tap, x, 0), mode="clip")
-                count += tap & (stored < limit)
-                self.biased_taps += int(np.count_nonzero(tap & (stored < depth) & (stored >= limit)))
+                tap = rows_in if bounds is None else rows_in & (bounds[0] + dx >= 0) & (bounds[0] + dx < bounds[2])
+                stored = np.take(flat, first if dy == dx == 0 else first + (dy * stride + dx), mode="clip")
+                blocked = tap & (stored < limit)
+                count += blocked
+                # taps the bias decided: nearer than the point, but not by more than the bias
+                self.biased_taps += int(np.count_nonzero(tap & (stored < depth))) - int(np.count_nonzero(blocked))
         return count / (k * k)
+
+    def _rows(self, points):
+        """The rows of ``all_points`` that ``points`` are (a slice), or None for other points."""
+        if points.origin is None:
+            return None
+        fragments, rows = points.origin
+        if fragments is self.fragments:
+            base = 0
+        elif fragments is self.fragments.centres:
+            base = len(self.fragments)
+        else:
+            return None
+        return slice(base + rows.start, base + rows.stop)
+
+
+@dataclass
+class _Placed:
+    """Points placed in a view once for all: the flat index of each one's first tap, the
+    width of its window (``stride``, None for one tap), its depth and texel size (world
+    units), whether it is valid, and its map (int8, None with one map)."""
+
+    first: np.ndarray
+    stride: np.ndarray | None
+    depth: np.ndarray
+    texel: np.ndarray
+    valid: np.ndarray
+    map: np.ndarray | None
 
 
 class _View:
     """The depth maps of one light sample (a cube's six faces, one frustum, one orthographic
-    map) and where points fall in them. The drawn windows of every map are kept as one flat
+    map) and where points fall in them. The windows of every map are kept as one flat
     float64 array (``flat``; ``table`` (5, maps): each window's offset in it, left column,
     top row, width and height), so that the points of every map are tested together.
 
     The windows are fixed before any point asks, to the taps of every point that may ask
     (``hint``, the owner's ``all_points``), and widened and drawn again should a point
-    outside them ask."""
+    outside them ask. The hint's points are placed once (``placed``: where their taps fall
+    in ``flat``), so that a block of them is tested without being placed again; each map is
+    drawn when a point is first looked up in it."""
 
     def __init__(self, owner, maps, hint=None):
-        self.owner, self.maps = owner, maps
-        self.flat, self.table = np.empty(0), np.zeros((5, len(maps)), dtype=np.int64)
+        self.owner, self.maps, self.placed = owner, maps, None
+        taps, clipped = [], False
         if hint is not None and len(hint):
             for start in range(0, len(hint), BLOCK):              # in blocks: the temporaries stay in cache
-                index, x0, y0, _, _, valid = self._taps(hint[start:start + BLOCK])
-                for m, box in self._reach(index, x0, y0, valid).items():
+                taps.append(self._taps(hint[start:start + BLOCK]))
+                for m, (box, whole) in self._reach(*taps[-1][:3], taps[-1][5]).items():
                     maps[m].widen(box)
-            self._gather()
+                    clipped |= not whole
+        self._lay_out()
+        if taps and not clipped:
+            self.placed = self._place(taps)
 
     def locate(self, points):
         """(map, u, v, z, texel, valid): per point (n, 3) the map it is looked up in ((n,)
@@ -275,34 +311,68 @@ class _View:
         return index, np.floor(u - (k - 1) / 2).astype(np.int64), np.floor(v - (k - 1) / 2).astype(np.int64), z, \
             texel, valid
 
-    def blocked(self, points, texels, facing):
-        """Blocked fraction (n,) at world points (n, 3) whose bias is ``texels`` texels, 0 where not ``facing``."""
+    def _place(self, taps) -> _Placed | None:
+        """The hint's points placed (from their ``taps``, block by block; every valid point's
+        taps lie in its window), or None where the owner has no room left for placements."""
+        offset, left, top, width, height = self.table
+        base = offset - top * width - left                  # the flat index of each map's texel (0, 0)
+        parts = []
+        for index, x0, y0, z, texel, valid in taps:
+            first = y0 * (width[0] if index is None else np.take(width, index))
+            first += x0
+            first += base[0] if index is None else np.take(base, index)
+            parts.append((first, None if self.owner.filter == 1 or index is None else np.take(width, index), z, texel,
+                          valid, None if index is None else index.astype(np.int8)))
+        fields = [None if part[0] is None else np.concatenate(part) for part in zip(*parts)]
+        size = sum(f.nbytes for f in fields if f is not None)
+        if size > self.owner.room:
+            return None
+        self.owner.room -= size
+        if fields[1] is None and self.owner.filter > 1:
+            fields[1] = width[0]
+        return _Placed(*fields)
+
+    def blocked(self, points, texels, facing, rows=None):
+        """Blocked fraction (n,) at world points (n, 3) whose bias is ``texels`` texels, 0 where
+        not ``facing``; ``rows``: the rows of the hint that the points are, if they are."""
+        if rows is not None and self.placed is not None:
+            p = self.placed
+            valid = p.valid[rows] & facing
+            self._draw_asked(None if p.map is None else p.map[rows], valid)
+            stride = p.stride[rows] if isinstance(p.stride, np.ndarray) else p.stride
+            return self.owner._test(self.flat, p.first[rows], stride, p.depth[rows], p.texel[rows] * texels, valid)
         index, x0, y0, depth, texel, valid = self._taps(points)
         valid &= facing
-        window, x, y, inside = self._inside(index, x0, y0)
-        every = bool(np.all(inside | ~valid))
-        changed = False
-        if not every:
-            for m, box in self._reach(index, x0, y0, valid & ~inside, beyond_windows=True).items():
+        (offset, width, height), x, y, inside = self._inside(index, x0, y0)
+        if not np.all(inside | ~valid):
+            grow = self._reach(index, x0, y0, valid & ~inside, beyond_windows=True)
+            for m, (box, _) in grow.items():
                 self.maps[m].widen(box)
-                changed = True
-        for m in self._asked(index, valid):
-            changed |= self.maps[m].drawn()
-        if changed:
-            self._gather()
-            window, x, y, inside = self._inside(index, x0, y0)
-            every = bool(np.all(inside | ~valid))
-        return self.owner._test(self.flat, window, x, y, depth, texel * texels, valid, every)
+            if grow:
+                self._lay_out()
+                self.placed = None
+                (offset, width, height), x, y, inside = self._inside(index, x0, y0)
+        self._draw_asked(index, valid)
+        first = y * width
+        first += x
+        first += offset
+        bounds = None if np.all(inside | ~valid) else (x, y, width, height)
+        return self.owner._test(self.flat, first, width, depth, texel * texels, valid, bounds)
 
-    def _asked(self, index, valid):
-        """The maps not drawn yet that valid points are looked up in."""
-        pending = [m for m, depth_map in enumerate(self.maps) if depth_map.depth is None]
+    def _draw_asked(self, index, valid):
+        """Draw the maps not drawn yet that valid points are looked up in, into their places in ``flat``."""
+        pending = [m for m, depth_map in enumerate(self.maps) if depth_map.depth is None and depth_map.window]
         if not pending:
-            return []
+            return
         if index is None:
-            return pending if valid.any() else []
-        counts = np.bincount(index[valid], minlength=len(self.maps))
-        return [m for m in pending if counts[m]]
+            asked = pending if valid.any() else []
+        else:
+            counts = np.bincount(index[valid], minlength=len(self.maps))
+            asked = [m for m in pending if counts[m]]
+        for m in asked:
+            self.maps[m].drawn()
+            offset = self.table[0, m]
+            self.flat[offset:offset + self.maps[m].depth.size] = self.maps[m].depth.ravel()
 
     def _inside(self, index, x0, y0):
         """The window (offset, width, height) of each point's map (arrays, or scalars with one
@@ -312,8 +382,9 @@ class _View:
         return (offset, width, height), x, y, (x >= 0) & (x <= width - k) & (y >= 0) & (y <= height - k)
 
     def _reach(self, index, x0, y0, valid, beyond_windows=False):
-        """{map: (x0, y0, x1, y1)}: the texels of each map, clipped to it, that the taps from
-        (x0, y0) of the valid points reach (``beyond_windows``: only where they leave its window)."""
+        """{map: ((x0, y0, x1, y1), whole)}: the texels of each map, clipped to it, that the taps
+        from (x0, y0) of the valid points reach, and whether all of them lie in the map
+        (``beyond_windows``: only the maps where they leave the window)."""
         k, reach = self.owner.filter, {}
         for m, depth_map in enumerate(self.maps):
             rows = valid if index is None else valid & (index == m)
@@ -321,19 +392,23 @@ class _View:
                 continue
             width, height = depth_map.size
             xs, ys = x0[rows], y0[rows]
-            box = tuple(int(b) for b in (np.clip(xs.min(), 0, width), np.clip(ys.min(), 0, height),
-                                         np.clip(xs.max() + k, 0, width), np.clip(ys.max() + k, 0, height)))
+            taps = (int(xs.min()), int(ys.min()), int(xs.max()) + k, int(ys.max()) + k)
+            box = tuple(int(np.clip(b, 0, size)) for b, size in zip(taps, (width, height, width, height)))
             if box[0] < box[2] and box[1] < box[3] and not (beyond_windows and _inside(box, depth_map.window)):
-                reach[m] = box
+                reach[m] = (box, box == taps)
         return reach
 
-    def _gather(self):
-        """``table`` from the maps' windows, ``flat`` from the drawn ones."""
+    def _lay_out(self):
+        """``table`` from the maps' windows, each window a place in ``flat``, the drawn ones copied in."""
         windows = [m.window or (0, 0, 0, 0) for m in self.maps]
-        sizes = [0 if m.depth is None else m.depth.size for m in self.maps]
+        widths, heights = [w[2] - w[0] for w in windows], [w[3] - w[1] for w in windows]
+        sizes = [w * h for w, h in zip(widths, heights)]
         self.table = np.array([np.cumsum([0] + sizes[:-1]), [w[0] for w in windows], [w[1] for w in windows],
-                               [w[2] - w[0] for w in windows], [w[3] - w[1] for w in windows]], dtype=np.int64)
-        self.flat = np.concatenate([m.depth.ravel() for m in self.maps if m.depth is not None] or [np.empty(0)])
+                               widths, heights], dtype=np.int64)
+        self.flat = np.empty(sum(sizes))
+        for m, depth_map in enumerate(self.maps):
+            if depth_map.depth is not None:
+                self.flat[self.table[0, m]:self.table[0, m] + sizes[m]] = depth_map.depth.ravel()
 
 
 class _Map:
@@ -528,9 +603,8 @@ class _Along(_View):
 
     def __init__(self, owner, travel, objects):
         ortho = _Orthographic(owner, travel, objects)
-        super().__init__(owner, [ortho])
         ortho.window = (0, 0, *ortho.size)
-        self._gather()
+        super().__init__(owner, [ortho], owner.all_points)
 
     def locate(self, points):
         return (None, *self.maps[0].project(points))
