@@ -78,7 +78,8 @@ def render(scene: Scene, hsr: str = "zbuffer", shading: str = "phong", shadows: 
 
     geometry = budget.prepared(scene, method, method_options, per_light, memory_budget)
     fragments = method.visible(scene, geometry, **method_options)
-    frame = Frame(scene, geometry, fragments, shadow_method(scene, geometry, fragments, **shadow_options), per_light)
+    shadow_pass = shadow_method(scene, geometry, fragments, memory_budget=memory_budget, **shadow_options)
+    frame = Frame(scene, geometry, fragments, shadow_pass, per_light)
     out = _Output(scene, per_light)
     shading_mode = mode(frame)
     if fragments.coverage is None:

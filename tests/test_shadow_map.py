@@ -400,6 +400,14 @@ def test_points_placed_once_give_the_shadows_of_points_placed_at_each_look_up(mo
     assert placed.shadow.any()
 
 
+def test_maps_beyond_the_memory_budget_are_refused_before_they_are_drawn():
+    scene = _scene("shadow_box")
+    with pytest.raises(raster.SceneError, match=r"shadow maps \(map_resolution=4096\) needs about .* memory_budget"):
+        raster.render(scene, shadows="map", map_resolution=4096, memory_budget="64M")
+    img = raster.render(scene, shadows="map", map_resolution=4096, memory_budget="1G")   # 22 M texels, 19 B each
+    assert img.stats["shadow_map_texels"] * map_module.TEXEL < 2 ** 30 and img.shadow.any()
+
+
 @pytest.mark.parametrize("options, message", [
     ({"map_resolution": 0}, "render map_resolution"), ({"map_resolution": 256.0}, "render map_resolution"),
     ({"map_bias": -1}, "render map_bias"), ({"map_slope_bias": float("nan")}, "render map_slope_bias"),

@@ -2,8 +2,10 @@
 
 A shadow method is a class with a ``name``, a dictionary ``options`` of the keyword
 options of ``raster.render`` that belong to it ({name: what it does}), and a
-constructor ``method(scene, geometry, fragments, **options)`` that does the per-render
-work (maps from each light, volumes) once visibility has handed on its fragments; the
+constructor ``method(scene, geometry, fragments, memory_budget=None, **options)`` that
+does the per-render work (maps from each light, volumes) once visibility has handed on its
+fragments, refusing what would need more than the render's memory budget
+(:mod:`raster.budget`); the
 instance's ``blocked(light_index, samples, points, normal)`` gives the blocked fraction
 (S, n) float32 of each of the light's samples (:class:`raster.lights.LightSamples`) at
 a block of surface points (:class:`raster.surface.SurfacePoints`, with their image

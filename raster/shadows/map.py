@@ -87,7 +87,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .. import validate
+from .. import budget, validate
 from ..arrays import apply, dot, take_columns
 from ..camera import Camera
 from ..geometry import prepare
@@ -99,6 +99,9 @@ from ..surface import BLOCK, positions
 MAX_SLOPE = 10.0
 #: Near plane of the light's perspective views, relative to the scene's bounding-box diagonal.
 NEAR = 1e-5
+#: Bytes per texel of a window being drawn (the depth keys, their decoded copy, its place
+#: among the view's windows), and per texel of a window drawn and kept (measured: 19).
+TEXEL, KEPT_TEXEL = 24, 16
 #: Bytes a render keeps for the views' placements of the visible points (about 18 per point and view).
 PLACEMENT_BYTES = 1 << 26
 #: Cube faces: (view axis, up).
@@ -126,8 +129,8 @@ class ShadowMap:
     }
     none = False
 
-    def __init__(self, scene, geometry, fragments, map_resolution=1024, map_bias=1.0, map_slope_bias=1.5,
-                 map_filter=1):
+    def __init__(self, scene, geometry, fragments, memory_budget=None, map_resolution=1024, map_bias=1.0,
+                 map_slope_bias=1.5, map_filter=1):
         self.filter = validate.number(map_filter, "render map_filter", low=1, high=15, integer=True)
         #: texels on each side of a map beyond the view it must cover (the filter's reach)
         self.margin = self.filter // 2 + 1
@@ -136,6 +139,7 @@ class ShadowMap:
         self.bias = validate.number(map_bias, "render map_bias", low=0)
         self.slope_bias = validate.number(map_slope_bias, "render map_slope_bias", low=0)
         self.scene, self.geometry, self.fragments = scene, geometry, fragments
+        self.memory_budget = memory_budget
         #: (3, G) float32 geometric normals of the source triangles, on the side the camera sees.
         seen = geometry.face_normal * np.where(geometry.backfacing, -1.0, 1.0)[:, None]
         self.seen_normal = np.ascontiguousarray(seen.T, dtype=np.float32)
@@ -426,14 +430,24 @@ class _Map:
         windows are fixed before drawing)."""
         self.window = box if self.window is None else _union(box, self.window)
         if self.depth is not None:
-            self.depth = self.draw()
+            self.depth = self._draw_within_budget()
 
     def drawn(self) -> bool:
         """Draw the window if it is not yet; whether it was drawn now."""
         if self.depth is not None or self.window is None:
             return False
-        self.depth = self.draw()
+        self.depth = self._draw_within_budget()
         return True
+
+    def _draw_within_budget(self):
+        """``draw()``, refused first if the maps kept so far and this window's drawing would
+        need more than the render's memory budget."""
+        x0, y0, x1, y1 = self.window
+        kept = sum(m.depth.size for m in self.owner._maps if m.depth is not None and m is not self)
+        budget.check({f"{kept:,} texels kept": kept * KEPT_TEXEL,
+                      f"a {x1 - x0} x {y1 - y0} window": (x1 - x0) * (y1 - y0) * TEXEL},
+                     self.owner.memory_budget, f"shadow maps (map_resolution={self.owner.resolution})")
+        return self.draw()
 
 
 class _Perspective(_Map):

@@ -10,7 +10,7 @@ class NoShadows:
     options: dict = {}
     none = True
 
-    def __init__(self, scene, geometry, fragments):
+    def __init__(self, scene, geometry, fragments, memory_budget=None):
         pass
 
     def blocked(self, light_index, samples, points, normal):

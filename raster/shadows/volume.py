@@ -71,7 +71,7 @@ class ShadowVolumes:
                               "of every light-facing polygon (False: each polygon's own volume, same shadow)"}
     none = False
 
-    def __init__(self, scene, geometry, fragments, silhouettes=True):
+    def __init__(self, scene, geometry, fragments, memory_budget=None, silhouettes=True):
         self.silhouettes = validate.boolean(silhouettes, "render silhouettes")
         self.scene, self.camera = scene, geometry.view
         self.casters = casters(scene)
