@@ -151,6 +151,7 @@ def scenes(draw):
 def render(scene, **kwargs):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", raster.TransparencyWarning)
+        warnings.simplefilter("ignore", raster.shadows.TransparentOccluderWarning)
         return raster.render(scene, **kwargs)
 
 
@@ -209,6 +210,14 @@ def check_scene(scene):
         assert np.array_equal(getattr(ref, name), getattr(again, name)), f"{name} differs between two renders"
     for shading in ("flat", "gouraud"):
         check_finite(render(scene, shading=shading, per_light=True))
+    for shadows in ("map", "volume"):
+        try:
+            img = render(scene, shadows=shadows)
+        except raster.SceneError:
+            continue
+        check_finite(img)
+        assert ((img.shadow >= 0) & (img.shadow <= 1)).all(), f"shadows={shadows}: a blocked share outside [0, 1]"
+        assert np.all(img.rgb <= ref.rgb + 1e-6 * np.abs(ref.rgb) + 1e-30), f"shadows={shadows} added light"
     for method in raster.hsr.METHODS:
         if method == "zbuffer":
             continue

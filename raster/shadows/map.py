@@ -183,7 +183,7 @@ class ShadowMap:
             cos = direction[:, 0] * seen[0]
             cos += direction[:, 1] * seen[1]
             cos += direction[:, 2] * seen[2]
-            with np.errstate(divide="ignore", invalid="ignore"):
+            with np.errstate(divide="ignore", over="ignore", invalid="ignore"):       # clamped below
                 tan = np.where(cos > 0, np.sqrt(np.maximum(1 - cos * cos, 0)) / cos, MAX_SLOPE)
             texels = self.bias + self.slope_bias * (1 + (self.filter - 1) / 2) * np.minimum(tan, MAX_SLOPE)
             for view, rows in self._groups(light_index, samples, s):
@@ -311,9 +311,10 @@ class _View:
     def _taps(self, points):
         """(map, x0, y0, z, texel, valid): the first of each point's k x k taps (map texels)."""
         index, u, v, z, texel, valid = self.locate(points)
+        valid &= np.isfinite(u) & np.isfinite(v)           # beyond the float type's range: in no map
         k = self.owner.filter
-        return index, np.floor(u - (k - 1) / 2).astype(np.int64), np.floor(v - (k - 1) / 2).astype(np.int64), z, \
-            texel, valid
+        x0, y0 = (np.floor(np.where(valid, c, 0) - (k - 1) / 2).astype(np.int64) for c in (u, v))
+        return index, x0, y0, z, texel, valid
 
     def _place(self, taps) -> _Placed | None:
         """The hint's points placed (from their ``taps``, block by block; every valid point's
