@@ -1,4 +1,4 @@
-"""Array helpers shared by the stages: runs, ranges, a radix sort, unit vectors."""
+"""Array helpers shared by the stages: runs, ranges, a radix sort, unit vectors, bounding spheres."""
 
 from __future__ import annotations
 
@@ -53,6 +53,14 @@ def dot(a, b) -> np.ndarray:
 def planar(shape, dtype) -> np.ndarray:
     """An empty array of vectors (*shape, 3) whose components are stored apart."""
     return np.moveaxis(np.empty((3,) + tuple(shape), dtype=dtype), 0, -1)
+
+
+def bounding_sphere(points) -> tuple[np.ndarray, float]:
+    """A sphere around points (..., 3): the middle of their bounding box, and the distance
+    from it to the farthest point."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    centre = (points.min(axis=0) + points.max(axis=0)) / 2
+    return centre, float(np.linalg.norm(points - centre, axis=1).max())
 
 
 def unit_and_length(v):

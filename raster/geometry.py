@@ -18,6 +18,7 @@ from functools import cached_property
 
 import numpy as np
 
+from .arrays import bounding_sphere
 from .camera import Camera
 from .scene import Scene
 
@@ -62,9 +63,8 @@ class SourceTriangles:
         spheres = np.zeros((count, 4))
         for o in range(count):
             if ends[o + 1] > ends[o]:
-                vertices = self.world[ends[o]:ends[o + 1]].reshape(-1, 3)
-                centre = np.array([vertices[:, k].min() + vertices[:, k].max() for k in range(3)]) / 2
-                spheres[o] = *centre, np.sqrt(((vertices - centre) ** 2).sum(axis=1).max())
+                centre, radius = bounding_sphere(self.world[ends[o]:ends[o + 1]])
+                spheres[o] = *centre, radius
         return spheres
 
     @cached_property

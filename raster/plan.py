@@ -47,6 +47,7 @@ from functools import cached_property
 import numpy as np
 
 from . import validate
+from .arrays import bounding_sphere
 from . import hsr as hsr_methods
 from . import shading as shading_modes
 from . import shadows as shadow_methods
@@ -189,12 +190,6 @@ def constant_per_polygon(scene: Scene) -> list[str]:
     return [text for ok, text in checks if not ok]
 
 
-def _sphere(points) -> tuple[np.ndarray, float]:
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    centre = (points.min(axis=0) + points.max(axis=0)) / 2
-    return centre, float(np.linalg.norm(points - centre, axis=1).max())
-
-
 def _segment_distance(p, a, b, ray=False) -> float:
     """Distance from ``p`` to the segment ``a b`` (or, with ``ray``, the ray from a along b)."""
     d = b - a if not ray else b
@@ -207,7 +202,7 @@ def _plane(mesh):
     """(point, unit normal) of a planar mesh, or None when its vertices leave one plane."""
     normal, point = mesh.face_normals[0], mesh.vertices[mesh.faces[0, 0]]
     offsets = (mesh.vertices - point) @ normal
-    return (point, normal) if np.abs(offsets).max() <= 1e-9 * max(_sphere(mesh.vertices)[1], 1e-300) else None
+    return (point, normal) if np.abs(offsets).max() <= 1e-9 * max(bounding_sphere(mesh.vertices)[1], 1e-300) else None
 
 
 def _no_concave_edge(mesh) -> bool:
@@ -223,7 +218,7 @@ def _no_concave_edge(mesh) -> bool:
     key, far, face = key[order], far[order], face[order]
     pair = np.nonzero(np.all(key[1:] == key[:-1], axis=1))[0]
     a, b = pair, pair + 1
-    normals, size = mesh.face_normals, max(_sphere(v)[1], 1e-300)
+    normals, size = mesh.face_normals, max(bounding_sphere(v)[1], 1e-300)
     ahead = [np.einsum("ij,ij->i", v[far[j]] - v[key[i, 0]], normals[face[i]]) for i, j in ((a, b), (b, a))]
     return bool(np.all(np.concatenate(ahead) <= 1e-9 * size))
 
@@ -305,7 +300,7 @@ _CASTERS: dict = {}
 
 
 def _casters(scene: Scene) -> list[list[tuple[str, str]]]:
-    spheres = [_sphere(o.mesh.vertices) for o in scene.objects]
+    spheres = [bounding_sphere(o.mesh.vertices) for o in scene.objects]
     planes = [_plane(o.mesh) if not o.mesh.closed else None for o in scene.objects]
     vertices = [o.mesh.vertices for o in scene.objects]
     hulls = [_hull_points(v) for v in vertices]
@@ -331,7 +326,7 @@ def _casters(scene: Scene) -> list[list[tuple[str, str]]]:
                     points = samples.origin.reshape(-1, 3).astype(np.float64)
                     if surface is not None:
                         points = np.concatenate([points, surface.vertices])
-                    cl, rl = _sphere(points)
+                    cl, rl = bounding_sphere(points)
                     hit = (_segment_distance(ca, cl, cb) < ra + max(rl, rb)
                            and not (planes[a] is not None and _one_side(planes[a], vertices[b], light=points))
                            and _hulls_meet(hulls[a], hulls[b], light=points))
@@ -612,7 +607,7 @@ def coplanar_pairs(scene: Scene) -> list[tuple[int, int]]:
     for i, (a, pa) in enumerate(planes):
         for b, pb in planes[i + 1:]:
             v = scene.objects[b].mesh.vertices
-            size = max(_sphere(v)[1], _sphere(scene.objects[a].mesh.vertices)[1])
+            size = max(bounding_sphere(v)[1], bounding_sphere(scene.objects[a].mesh.vertices)[1])
             if abs(abs(pa[1] @ pb[1]) - 1) <= 1e-6 and np.abs((v - pa[0]) @ pa[1]).max() <= 1e-6 * size:
                 pairs.append((a, b))
     return pairs

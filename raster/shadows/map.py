@@ -36,10 +36,10 @@ Views, for each light sample (``LightSamples.origin``; the light is never asked 
 The drawn windows of a view's maps are kept together as one array of float64 depths, so
 that a block of points is tested against all of them at once; the render's visible points
 are placed in a view once, when its windows are fixed, and a block of them is then looked
-up where it was placed (within ``PLACEMENT_BYTES`` per render; beyond, at each look-up). The Z-buffer's keys round
-the depths by less than 1e-10 relative
-for up to a million triangles, and the points are projected in their own float type
-(float32 in shading: 6e-8 relative), both far below a bias of a texel.
+up where it was placed (within ``PLACEMENT_BYTES`` per render; beyond, at each look-up).
+The Z-buffer's keys round the depths by less than 1e-10 relative for up to a million
+triangles, and the points are projected in their own float type (float32 in shading:
+6e-8 relative), both far below a bias of a texel.
 
 Which surfaces occlude: every object, through the same preparation as for the camera,
 closed meshes one-sided (the light sees their front faces) and open surfaces two-sided.
@@ -266,11 +266,12 @@ class ShadowMap:
 @dataclass
 class _Placed:
     """Points placed in a view once for all: the flat index of each one's first tap, the
-    width of its window (``stride``, None for one tap), its depth and texel size (world
-    units), whether it is valid, and its map (int8, None with one map)."""
+    width of its window (``stride``: per point, one int with one map, None for one tap), its
+    depth and texel size (world units), whether it is valid, and its map (int8, None with
+    one map)."""
 
     first: np.ndarray
-    stride: np.ndarray | None
+    stride: np.ndarray | int | None
     depth: np.ndarray
     texel: np.ndarray
     valid: np.ndarray
@@ -323,11 +324,12 @@ class _View:
         base = offset - top * width - left                  # the flat index of each map's texel (0, 0)
         parts = []
         for index, x0, y0, z, texel, valid in taps:
-            first = y0 * (width[0] if index is None else np.take(width, index))
+            stride = width[0] if index is None else np.take(width, index)
+            first = y0 * stride
             first += x0
             first += base[0] if index is None else np.take(base, index)
-            parts.append((first, None if self.owner.filter == 1 or index is None else np.take(width, index), z, texel,
-                          valid, None if index is None else index.astype(np.int8)))
+            parts.append((first, None if self.owner.filter == 1 or index is None else stride, z, texel, valid,
+                          None if index is None else index.astype(np.int8)))
         fields = [None if part[0] is None else np.concatenate(part) for part in zip(*parts)]
         size = sum(f.nbytes for f in fields if f is not None)
         if size > self.owner.room:
