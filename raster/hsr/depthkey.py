@@ -8,26 +8,35 @@ spans, Warnock's single pixels, the A-buffer's pixel-centre choice) builds its k
 here, from reciprocal depths ``1/z = a x + b y + c`` evaluated with the same arithmetic
 (:func:`span_base`), so the methods agree bit for bit.
 
-The layout: ``index_bits`` low bits for the triangle index; the depth's float bits are
-shifted right by ``index_bits - 1`` (the sign bit is always 0 and is dropped), so z is
-kept to 53 - ``shift`` bits.
+The layout: ``index_bits`` low bits for the triangle index, one more than the indices
+need, so that the all-ones index is no triangle's; the depth's float bits are shifted
+right by ``index_bits - 1`` (the sign bit is always 0 and is dropped), so z is kept to
+53 - ``shift`` bits. The key of a pixel where nothing was drawn (:func:`empty`) is the
+depth inf with the all-ones index: larger than every fragment's key, and decoded by the
+same arithmetic as the others, to the index -1 and the depth inf, with no test.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-#: The key of a pixel where nothing was drawn (larger than every fragment's key).
-EMPTY = np.uint64(np.iinfo(np.uint64).max)
 _INF_BITS = np.uint64(0x7FF0000000000000)
+_ONE = np.uint64(1)
 
 
 def layout(n_triangles: int) -> tuple[int, np.uint64]:
-    """(index_bits, shift): bits for the triangle index and the right shift of the depth's bits."""
-    index_bits = max(1, int(n_triangles - 1).bit_length())
+    """(index_bits, shift): bits for the triangle index (indices 0 to ``n_triangles - 1``, and
+    the all-ones index of :func:`empty`) and the right shift of the depth's bits."""
+    index_bits = max(1, int(n_triangles).bit_length())
     if index_bits > 40:
         raise ValueError(f"too many triangles for the depth key: {n_triangles}")
     return index_bits, np.uint64(max(0, index_bits - 1))
+
+
+def empty(key_layout) -> np.uint64:
+    """The key of a pixel where nothing was drawn: depth inf, the all-ones index."""
+    index_bits, shift = key_layout
+    return np.uint64(((_INF_BITS >> shift) << np.uint64(index_bits)) | np.uint64((1 << index_bits) - 1))
 
 
 def encode(inv_z, tri, key_layout) -> np.ndarray:
@@ -49,19 +58,22 @@ def encode_depth(z, tri, key_layout) -> np.ndarray:
 
 
 def triangle(key, key_layout, out=None) -> np.ndarray:
-    """The triangle indices (int64) of keys (EMPTY keys give garbage: mask them)."""
+    """The triangle indices (int64) of keys, -1 for the :func:`empty` key: ``((key + 1) & mask) - 1``
+    (the all-ones index wraps to 0, the others carry nothing out of the index bits)."""
     mask = np.uint64((1 << key_layout[0]) - 1)
-    if out is None:
-        return (key & mask).astype(np.int64)
-    return np.bitwise_and(key, mask, out=out)
+    index = np.add(key, _ONE, out=out)
+    index &= mask
+    index = index.view(np.int64)
+    index -= 1
+    return index
 
 
-def depth_in_place(key, key_layout, empty) -> np.ndarray:
-    """Decode keys (uint64, overwritten) to camera z (float64 view), inf where ``empty``."""
+def depth_in_place(key, key_layout) -> np.ndarray:
+    """Decode keys (uint64, overwritten) to camera z (float64 view); the :func:`empty` key
+    gives inf."""
     index_bits, shift = key_layout
     key >>= np.uint64(index_bits)
     key <<= shift
-    key[empty] = _INF_BITS                    # a masked set: faster than copyto(where=)
     return key.view(np.float64)
 
 

@@ -46,7 +46,7 @@ from ..errors import SceneError
 from . import depthkey
 from .rasterize import edge_slope, fragments, inverse_depth_planes, row_range, sorted_vertices
 from .registry import Method, opaque
-from .depthkey import EMPTY, span_base
+from .depthkey import span_base
 
 OUTSIDE, OVERLAPPING, INSIDE, SURROUNDING = 0, 1, 2, 3
 RELATIONS = ("outside", "overlapping", "inside", "surrounding")
@@ -626,7 +626,8 @@ def resolve_pixels(spans, planes, layout, area, tri, rects, width):
     pixels' indices (row * width + column), their triangles, and the number of fragments
     compared.
     """
-    best = np.full(4 * len(rects[0]), EMPTY, dtype=np.uint64)      # slot 4 area + 2 (row - y0) + (column - x0)
+    nothing = depthkey.empty(layout)
+    best = np.full(4 * len(rects[0]), nothing, dtype=np.uint64)      # slot 4 area + 2 (row - y0) + (column - x0)
     compared = 0
     for start in range(0, len(tri), PIXEL_PAIRS):
         some_area, some_tri = area[start:start + PIXEL_PAIRS], tri[start:start + PIXEL_PAIRS]
@@ -648,7 +649,7 @@ def resolve_pixels(spans, planes, layout, area, tri, rects, width):
                 key = depthkey.encode(inv_z, some_tri[on], layout)
                 np.minimum.at(best, slot0[on] + (column.astype(np.int64) + 2 * k), key)
                 compared += len(key)
-    seen = (best != EMPTY).nonzero()[0]
+    seen = (best != nothing).nonzero()[0]
     where = seen >> 2
     pixel = (rects[1][where] + (seen >> 1 & 1)) * width + rects[0][where] + (seen & 1)
     return pixel, depthkey.triangle(best[seen], layout), compared

@@ -33,7 +33,7 @@ from ..arrays import expand
 from ..errors import SceneError
 from ..fragments import Fragments
 from . import depthkey
-from .depthkey import EMPTY, span_base
+from .depthkey import span_base
 from .rasterize import inverse_depth_planes, row_groups, row_range, row_spans
 from .registry import Method
 
@@ -126,7 +126,8 @@ def _drawn(xy, depth, width, height) -> KeyBuffer:
 
 
 class KeyBuffer:
-    """The depth buffer of keys: (H', W') uint64, EMPTY where nothing was drawn.
+    """The depth buffer of keys: (H', W') uint64, ``empty`` (:func:`raster.hsr.depthkey.empty`)
+    where nothing was drawn.
 
     The image padded to whole ``TILE_ROWS`` x ``TILE_COLUMNS`` tiles; ``tiled`` views it
     as (tile row, row in tile, tile column, column in tile). ``layout`` is the key layout
@@ -136,15 +137,15 @@ class KeyBuffer:
     def __init__(self, width, height, layout):
         self.width, self.height, self.layout = width, height, layout
         self.tiles_x, self.tiles_y = -(-width // TILE_COLUMNS), -(-height // TILE_ROWS)
-        self.keys = np.empty((self.tiles_y * TILE_ROWS, self.tiles_x * TILE_COLUMNS), dtype=np.uint64)
-        self.keys.view(np.uint8).fill(0xFF)                 # EMPTY: every bit set (a memset)
+        self.empty = depthkey.empty(layout)
+        self.keys = np.full((self.tiles_y * TILE_ROWS, self.tiles_x * TILE_COLUMNS), self.empty, dtype=np.uint64)
         self.tiled = self.keys.reshape(self.tiles_y, TILE_ROWS, self.tiles_x, TILE_COLUMNS)
         self.stats = dict.fromkeys(("small_triangles", "large_triangles", "fragments", "tiles_drawn",
                                     "tiles_skipped"), 0)
 
     def decode(self, depth=True):
-        """(H, W) int64 triangle index of each pixel's key (-1 where EMPTY) and, with ``depth``,
-        (H, W) float64 camera z (inf where EMPTY) decoded in place of the keys.
+        """(H, W) int64 triangle index of each pixel's key (-1 where nothing was drawn) and, with
+        ``depth``, (H, W) float64 camera z (inf where nothing was drawn) decoded in place of the keys.
 
         Done in blocks of ``DECODE_PIXELS`` so that the keys are read from memory once.
         """
@@ -155,19 +156,16 @@ class KeyBuffer:
         ids = triangle.view(np.uint64)
         for start in range(0, len(flat), DECODE_PIXELS):
             block = flat[start:start + DECODE_PIXELS]
-            empty = block == EMPTY
             depthkey.triangle(block, self.layout, out=ids[start:start + DECODE_PIXELS])
-            triangle[start:start + DECODE_PIXELS][empty] = -1       # (a masked set: faster than copyto)
             if depth:
-                depthkey.depth_in_place(block, self.layout, empty)
+                depthkey.depth_in_place(block, self.layout)
         triangle = triangle.reshape(keys.shape)
         return (triangle, keys.view(np.float64)) if depth else triangle
 
     def depths(self) -> np.ndarray:
         """(H, W) float64 camera z of the keys (rounded down as in :func:`resolve_depth`), inf
         where nothing was drawn; the keys are kept."""
-        keys = np.array(self.keys[:self.height, :self.width])
-        return depthkey.depth_in_place(keys, self.layout, keys == EMPTY)
+        return depthkey.depth_in_place(np.array(self.keys[:self.height, :self.width]), self.layout)
 
     def covered(self) -> tuple[np.ndarray, np.ndarray]:
         """The pixels (row * width + column, ascending) where a fragment was kept, and their
@@ -175,9 +173,9 @@ class KeyBuffer:
         keys = self.keys if self.keys.shape == (self.height, self.width) else \
             np.ascontiguousarray(self.keys[:self.height, :self.width])
         flat = keys.reshape(-1)
-        pixel = np.flatnonzero(flat != EMPTY)
+        pixel = np.flatnonzero(flat != self.empty)
         triangle = np.take(flat, pixel, mode="clip")
-        return pixel, depthkey.triangle(triangle, self.layout, out=triangle).view(np.int64)
+        return pixel, depthkey.triangle(triangle, self.layout, out=triangle)
 
 
 def draw(buffer: KeyBuffer, xy, depth) -> None:
@@ -263,7 +261,7 @@ def _draw_large(buffer, xy, depth, large, layout):
     every fragment behind ``farthest``.
     """
     index_bits, shift = layout
-    farthest = np.full(buffer.tiles_y * buffer.tiles_x, EMPTY >> np.uint64(index_bits))
+    farthest = np.full(buffer.tiles_y * buffer.tiles_x, buffer.empty >> np.uint64(index_bits))
     fresh = np.ones(buffer.tiles_y * buffer.tiles_x, dtype=bool)        # tiles nothing was drawn on
     order = large[np.argsort(depth[large].min(axis=1), kind="stable")]
     planes = inverse_depth_planes(np.take(xy, order, axis=0), np.take(depth, order, axis=0))
@@ -332,22 +330,22 @@ class _SpanTable:
 
 
 def _draw_tiles(buffer, farthest, fresh, table, local, tile_y, tile_x, tile, a, tri, layout):
-    """Dense keys of triangles on distinct tiles, EMPTY outside their spans, then the depth test.
+    """Dense keys of triangles on distinct tiles, empty outside their spans, then the depth test.
 
     ``farthest`` (None after the last batch) gets the tiles' new coarse depth. Tiles still
-    ``fresh`` (all EMPTY) take the keys as they are.
+    ``fresh`` (all empty) take the keys as they are.
     """
     rows = tile_y[:, None] * TILE_ROWS + np.arange(TILE_ROWS)
     columns = (tile_x[:, None] * TILE_COLUMNS + np.arange(TILE_COLUMNS))[:, None, :]
     inv_z = table.base[local[:, None], rows][:, :, None] + a[:, None, None] * columns
     key = depthkey.encode(inv_z, tri[:, None, None], layout)
-    # Tiles the triangle does not cover entirely: EMPTY outside its spans.
+    # Tiles the triangle does not cover entirely: empty outside its spans.
     x0, x1 = table.x0[local[:, None], rows], table.x1[local[:, None], rows]
     left = tile_x[:, None] * TILE_COLUMNS
     partial = np.flatnonzero(~((x0 <= left) & (x1 >= left + TILE_COLUMNS)).all(axis=1))
     if len(partial):
         edge, cols = key[partial], columns[partial]
-        np.putmask(edge, (cols < x0[partial, :, None]) | (cols >= x1[partial, :, None]), EMPTY)
+        np.putmask(edge, (cols < x0[partial, :, None]) | (cols >= x1[partial, :, None]), buffer.empty)
         key[partial] = edge
     if fresh[tile].all():
         current = key
