@@ -5,17 +5,26 @@ The model of one ``raster.render`` in seconds, for an image of ``P`` pixels and 
 directional or spot light, ``n^2`` per area light), each term a coefficient ``c`` with
 its ``pixel``, ``triangle``, ``object`` and ``frame`` (constant) parts:
 
-    t = cost(hsr) (P (base.pixel + S shade.pixel) + c(base) + S c(shade))
-        + S (P shadow.pixel + c(shadow))              c(x) = x.triangle T + x.object O + x.frame
-        + S_map faces R^2 texel                                   (shadow maps only)
+    t = cost(hsr) (P (base.pixel + shade.pixel + S light.pixel) + c(base) + c(shade) + S c(light))
+        + S (cost(hsr) P shadow.pixel + c(shadow))    c(x) = x.triangle T + x.object O + x.frame
+        + S_map faces R^2 texel          (shadow maps of lights at a finite distance)
+        + S_inf R^2 texel_whole          (shadow maps of lights at infinity)
 
-``cost(hsr)`` is the hidden-surface method's own ``Method.cost`` (its whole-frame time
-relative to the Z-buffer's), applied to all but the shadow passes. A shadow map of
+``base`` is a frame with no light (visibility, surface points, output), ``shade`` a
+shading mode's work once per frame (interpolation, the ambient term) and ``light`` its
+work per light sample (one light's direct term); they are told apart by renders under one
+and under :data:`LIGHTS` point lights.
+
+A map of a light at a finite distance draws only the windows its points reach, a share of
+its ``faces R^2`` texels that ``texel`` averages over; an orthographic map of a light at
+infinity is drawn whole (``texel_whole``). ``cost(hsr)`` is the hidden-surface method's own ``Method.cost`` (its whole-frame time
+relative to the Z-buffer's), applied to all but the shadow passes' set-up: a method that
+shades more points than pixels (the A-buffer's fragments) tests as many more for shadow. A shadow map of
 resolution ``R`` draws ``faces R^2`` texels per light sample: six faces for a light that
 shines every way, one for a light at infinity or with a frustum. The coefficients
 (seconds per pixel, triangle, object, frame and texel) are fitted by least squares to
-renders of spheres on a floor under one point light, at two image sizes, two
-tessellations and two numbers of spheres (:func:`measure`), and kept in ``costs.json``
+renders of spheres on a floor, at two image sizes, two tessellations and two numbers of
+spheres (:func:`measure`), and kept in ``costs.json``
 beside this module with the machine they were measured on; ``python -m raster.costs``
 measures them again.
 """
@@ -37,6 +46,8 @@ SEGMENTS = (16, 64)
 BALLS = (1, 6)
 MAP_RESOLUTIONS = (256, 1024)
 REPEATS = 5
+#: Point lights of the renders that tell a shading mode's work per light from its work per frame.
+LIGHTS = 4
 
 
 @cache
@@ -58,8 +69,8 @@ def cpu_seconds(fn, repeats: int) -> float:
     return float(best)
 
 
-def _scene(size, segments, balls, lights=True):
-    from . import Camera, Material, Object, PointLight, Scene, mesh
+def _scene(size, segments, balls, lights=1, at_infinity=False):
+    from . import Camera, DirectionalLight, Material, Object, PointLight, Scene, mesh
 
     floor = mesh.polygon([[-3, 0, 3], [3, 0, 3], [3, 0, -3], [-3, 0, -3]])
     objects = [Object("floor", floor, Material("floor", kd=(0.5, 0.5, 0.5)))]
@@ -68,7 +79,11 @@ def _scene(size, segments, balls, lights=True):
         centre = (1.6 * (k / max(balls - 1, 1) - 0.5) if balls > 1 else 0.0, radius, 0.3 * (k % 2))
         ball = mesh.sphere(centre, radius, segments=segments, rings=segments // 2)
         objects.append(Object(f"ball {k}", ball, Material("ball", kd=(0.6, 0.3, 0.2), ks=0.3, ns=24)))
-    light = [PointLight((1.5, 3, 2), (6, 6, 6))] if lights else []
+    around = np.radians(np.arange(lights) * 360 / max(lights, 1))
+    light = [PointLight((1.5 * np.cos(a) - 2 * np.sin(a), 3, 1.5 * np.sin(a) + 2 * np.cos(a)), (6, 6, 6))
+             for a in around]
+    if at_infinity:
+        light = [DirectionalLight((-1.5, -3, -2), (1, 1, 1))]
     return Scene(Camera((0, 1.6, 3.5), (0, 0.5, 0), (0, 1, 0), 50, size), objects, light, ambient=(0.05, 0.05, 0.05))
 
 
@@ -85,32 +100,42 @@ def measure(repeats: int = REPEATS) -> dict:
 
     modes = list(SHADING)
     rows, texel_rows = [], []
-    base, shade, volume, maps = [], {m: [] for m in modes}, [], []
+    base, shade, light, volume, maps = [], {m: [] for m in modes}, {m: [] for m in modes}, [], []
     for size in SIZES:
         for segments in SEGMENTS:
             for balls in BALLS:
-                lit, dark = _scene(size, segments, balls), _scene(size, segments, balls, lights=False)
+                lit, dark = _scene(size, segments, balls), _scene(size, segments, balls, lights=0)
+                many = _scene(size, segments, balls, lights=LIGHTS)
+                sun = _scene(size, segments, balls, at_infinity=True)
                 p, t, o = size[0] * size[1], lit.triangle_count, len(lit.objects)
                 rows.append([p, t, o, 1])
                 base.append(cpu_seconds(lambda: render(dark, shading="flat"), repeats))
                 for m in modes:
-                    shade[m].append(cpu_seconds(lambda: render(lit, shading=m), repeats) - base[-1])
-                phong = base[-1] + shade["phong"][-1]
+                    one = cpu_seconds(lambda: render(lit, shading=m), repeats)
+                    per_light = (cpu_seconds(lambda: render(many, shading=m), repeats) - one) / (LIGHTS - 1)
+                    light[m].append(per_light)
+                    shade[m].append(one - per_light - base[-1])
+                phong = base[-1] + shade["phong"][-1] + light["phong"][-1]
                 volume.append(cpu_seconds(lambda: render(lit, shadows="volume"), repeats) - phong)
+                sun_phong = cpu_seconds(lambda: render(sun), repeats)
                 for r in MAP_RESOLUTIONS:
-                    texel_rows.append([p, t, o, 1, 6 * r * r])
+                    texel_rows.append([p, t, o, 1, 6 * r * r, 0])
                     maps.append(cpu_seconds(lambda: render(lit, shadows="map", map_resolution=r), repeats) - phong)
+                    texel_rows.append([p, t, o, 1, 0, r * r])
+                    maps.append(cpu_seconds(lambda: render(sun, shadows="map", map_resolution=r), repeats) - sun_phong)
     keys = ("pixel", "triangle", "object", "frame")
     fitted_map = _fit(texel_rows, maps)
     return {
         "measured": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}",
-        "how": f"python -m raster.costs: least CPU time of {repeats} renders after a warm-up, spheres on a floor, one "
-               f"point light, sizes {SIZES}, sphere segments {SEGMENTS}, spheres {BALLS}, maps {MAP_RESOLUTIONS}",
+        "how": f"python -m raster.costs: least CPU time of {repeats} renders after a warm-up, spheres on a floor, "
+               f"no, one and {LIGHTS} point lights or a directional light, sizes {SIZES}, sphere segments {SEGMENTS}, spheres {BALLS}, "
+               f"maps {MAP_RESOLUTIONS}",
         "base": dict(zip(keys, _fit(rows, base))),
         "shade": {m: dict(zip(keys, _fit(rows, shade[m]))) for m in modes},
-        "shadows": {"none": dict.fromkeys(keys + ("texel",), 0.0),
-                    "volume": {**dict(zip(keys, _fit(rows, volume))), "texel": 0.0},
-                    "map": dict(zip(keys + ("texel",), fitted_map))},
+        "light": {m: dict(zip(keys, _fit(rows, light[m]))) for m in modes},
+        "shadows": {"none": dict.fromkeys(keys + ("texel", "texel_whole"), 0.0),
+                    "volume": {**dict(zip(keys, _fit(rows, volume))), "texel": 0.0, "texel_whole": 0.0},
+                    "map": dict(zip(keys + ("texel", "texel_whole"), fitted_map))},
     }
 
 

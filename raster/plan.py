@@ -26,9 +26,10 @@ an error model:
   choice only. The error of a choice is its probe's error against that reference:
   shading, shadows and light sampling err over areas, which the probe measures at any
   size; aliasing (one sample per pixel, or the A-buffer's one shading point per fragment,
-  extrapolated from the average of 2 x 2 samples) lies along edges, a share of the pixels
-  that falls as the image grows, so it is scaled by
-  the probe's size over the image's (:func:`_aliasing`). Where coplanar objects overlap,
+  from the difference to the average of 2 x 2 samples) lies along edges and depends on
+  how well the pixels resolve the scene's features, so it is measured on the image
+  itself, up to :data:`ALIASING_WIDTH` pixels wide, and scaled by that width over the
+  image's beyond (:func:`_aliasing`). Where coplanar objects overlap,
   which is seen is a tie rule, and another renderer may show the other: their difference
   there is added to every candidate (:func:`_ties`). A candidate's error is
   the sum of its choices'.
@@ -70,12 +71,17 @@ PROBE_SCALE = 0.5
 PROBE_MIN_WIDTH = 48
 #: A target is met when the predicted error times this is at most ``max_error``.
 SAFETY = 1.25
-#: One sample's error over its difference from the 2 x 2 average (errors along edges ~ 1/k).
-RICHARDSON = 2.0
+#: One sample's error over its difference from the 2 x 2 average: 2 if the errors along
+#: edges fell as 1/k with k x k samples and kept their sign; measured on the shipped scenes
+#: against the 8 x 8 average, 1.0 to 1.5 (median 1.3), as the two samplings' errors are
+#: nearly independent. The larger end is taken.
+RICHARDSON = 1.5
+#: Aliasing is measured on the image at most this many pixels wide (its 2 x 2 average on twice that).
+ALIASING_WIDTH = 256
 #: Candidates predicted within this share of the cheapest, or this many seconds, cost about
 #: the same: of those that meet a target, the most accurate is taken (the time model is no
 #: closer than that; a frame of a few milliseconds is mostly fixed costs).
-TIME_TOLERANCE, TIME_FLOOR_S = 0.5, 0.002
+TIME_TOLERANCE, TIME_FLOOR_S = 0.3, 0.002
 #: Share of the mean covered unshadowed radiance below which a pixel's error is absolute.
 ERROR_FLOOR = 0.01
 
@@ -374,13 +380,17 @@ def sample_count_of(scene: Scene) -> int:
     return scene.lights[sampled_lights(scene)[0]]._fields()["samples"]
 
 
-def _map_faces(scene: Scene) -> int:
-    """Texel faces per light sample of a shadow map, summed over the lights' samples."""
-    total = 0
-    for i, light in enumerate(scene.lights):
-        faces = 1 if light.at_infinity or light.shadow_frustum() is not None else 6
-        total += faces * sample_count(scene.replace(lights=[light]), None)
-    return total
+def _map_texels(scene: Scene, resolution: int) -> tuple[int, int]:
+    """Texels of the shadow maps per frame at ``resolution``: (of lights at a finite distance, whose
+    windows are drawn: faces R^2 per light sample; of lights at infinity, drawn whole: R^2)."""
+    finite = infinite = 0
+    for light in scene.lights:
+        samples = sample_count(scene.replace(lights=[light]), None) * resolution * resolution
+        if light.at_infinity:
+            infinite += samples
+        else:
+            finite += samples * (1 if light.shadow_frustum() is not None else 6)
+    return finite, infinite
 
 
 def predicted_seconds(scene: Scene, cfg: Config) -> float:
@@ -391,16 +401,18 @@ def predicted_seconds(scene: Scene, cfg: Config) -> float:
     s = cfg.scene(scene)
     pixels, triangles, objects = s.camera.width * s.camera.height, s.triangle_count, len(s.objects)
     samples = sample_count(s, None)
-    shade, shadow = c["shade"][cfg.shading], c["shadows"][cfg.shadows]
+    shade, light, shadow = c["shade"][cfg.shading], c["light"][cfg.shading], c["shadows"][cfg.shadows]
 
     def fixed(x):
         return x["triangle"] * triangles + x["object"] * objects + x["frame"]
 
-    frame = pixels * (c["base"]["pixel"] + samples * shade["pixel"]) + fixed(c["base"]) + samples * fixed(shade)
-    t = hsr_methods.get(cfg.hsr).cost * frame + samples * (pixels * shadow["pixel"] + fixed(shadow))
+    cost = hsr_methods.get(cfg.hsr).cost
+    frame = (pixels * (c["base"]["pixel"] + shade["pixel"] + samples * light["pixel"]) + fixed(c["base"])
+             + fixed(shade) + samples * fixed(light))
+    t = cost * frame + samples * (cost * pixels * shadow["pixel"] + fixed(shadow))
     if cfg.shadows == "map":
-        resolution = cfg.render_options.get("map_resolution", 1024)
-        t += _map_faces(s) * resolution * resolution * shadow["texel"]
+        finite, infinite = _map_texels(s, cfg.render_options.get("map_resolution", 1024))
+        t += finite * shadow["texel"] + infinite * shadow["texel_whole"]
     return float(t)
 
 
@@ -632,20 +644,23 @@ def _ties(probe: Scene, ref: Config, image) -> float:
 def _aliasing(scene: Scene, probe: Scene, ref: Config, image) -> dict:
     """The error of one sample per pixel and of the A-buffer against the pixel average.
 
-    The reference configuration on the probe against itself rendered at twice the probe's
-    size and averaged over 2 x 2 pixels: an error along edges falls as 1/k with k x k
-    samples, so one sample is off the average by about twice its difference from 2 x 2
-    (Richardson's extrapolation). The A-buffer resolves the coverage of id edges exactly
-    but shades each fragment once: its share is that of the pixels away from id edges
-    (shadow edges and shading inside a pixel). Both are scaled by the probe's width over
-    the image's: edges are a share of the pixels that falls as they grow."""
-    w, h = probe.camera.size
-    fine = probe.with_size((2 * w, 2 * h))
+    The reference configuration on the image (at most :data:`ALIASING_WIDTH` pixels wide)
+    against itself rendered at twice that size and averaged over 2 x 2 pixels, times
+    :data:`RICHARDSON`. The A-buffer resolves the coverage of id edges exactly but shades
+    each fragment once: its share is that of the pixels away from id edges (shadow edges
+    and shading inside a pixel). Beyond :data:`ALIASING_WIDTH`, both are scaled by that
+    width over the image's: edges are a share of the pixels that falls as they grow."""
+    w = min(scene.camera.width, ALIASING_WIDTH)
+    at = probe if w == probe.camera.width else scene.with_size((w, max(1, round(scene.camera.height * w /
+                                                                                  scene.camera.width))))
+    h = at.camera.height
+    fine = at.with_size((2 * w, 2 * h))
 
     def average(cfg):
         return cfg.render(fine).rgb.reshape(h, 2, w, 2, 3).mean(axis=(1, 3))
 
-    e = image_error(image(ref).rgb, average(ref), average(ref.replace(shadows="none")), image(ref).object_id)
+    one = image(ref) if at is probe else ref.render(at)
+    e = image_error(one.rgb, average(ref), average(ref.replace(shadows="none")), one.object_id)
     scale = RICHARDSON * w / scene.camera.width
     return {"one sample": e["error"] * scale, "abuffer": e["error_interior"] * (1 - e["edge_share"]) * scale}
 

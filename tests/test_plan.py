@@ -161,6 +161,26 @@ def test_candidates_cover_every_method_mode_and_shadow_method_and_include_the_pl
     assert plan(scene).config in found
 
 
+@pytest.mark.parametrize("name, width", [("area", 160), ("directional", 80), ("cornell", 80)])
+def test_the_predicted_aliasing_is_near_one_samples_error_against_an_8x8_average(name, width):
+    # The planner measures one sample against a 2 x 2 average; the check renders 8 x 8. At
+    # 160 pixels the area light's lamp is resolved as it is not at half that size.
+    scene = raster.load_scene(f"scenes/{name}.toml")
+    scene = scene.with_size((width, round(width * scene.camera.height / scene.camera.width)))
+    _, parts = predicted_errors(scene, candidates(scene))
+    w, h = scene.camera.size
+    ref = config("zbuffer", "phong", "volume", 4 if name == "area" else None)
+
+    def average(cfg):
+        return cfg.render(scene.with_size((8 * w, 8 * h))).rgb.reshape(h, 8, w, 8, 3).mean(axis=(1, 3))
+
+    one = ref.render(scene)
+    truth = image_error(one.rgb, average(ref), average(ref.replace(shadows="none")), one.object_id)["error"]
+    ratio = parts["aliasing"]["one sample"] / truth
+    print(f"{name}: predicted aliasing {parts['aliasing']['one sample']:.3g}, against 8 x 8 {truth:.3g} ({ratio:.2f})")
+    assert 0.6 <= ratio <= 2.0
+
+
 def test_an_error_target_buys_no_more_than_it_needs():
     scene = raster.load_scene("scenes/cornell.toml").with_size((64, 64))
     found = candidates(scene)
