@@ -13,14 +13,13 @@ import pytest
 import raster
 import validation
 from raster.plan import SAFETY, config, coplanar_pairs, image_error, plan, with_samples
-from validation.chart import chart, chart_scene, near_front, pareto, raster_points
+from validation.chart import RESOLVED, chart, chart_scene, near_front, pareto, raster_points
 from validation.cli import main
 from validation.truth import mean_truth, truth
 
 TIMING = {"seconds", "wall_s", "peak_mib", "repeats"}
 POINT_KEYS = {"scene", "renderer", "options", "label", "seconds", "wall_s", "error", "error_edges", "error_interior",
-              "edge_share",
-              "peak_mib", "predicted_s", "planned", "repeats"}
+              "edge_share", "resolved", "peak_mib", "predicted_s", "planned", "repeats"}
 TINY = dict(width=32, truth_k=4, truth_m=1, ladder=(1, 4), progress=False)
 
 
@@ -65,6 +64,11 @@ def test_a_tiny_sweep_measures_every_point_and_writes_every_output(tiny):
     assert "transparent" in result["skipped"]
     for name in ("shadow_box.png", "shadow_box.svg", "index.html", "truth.json"):
         assert (out / name).stat().st_size > 0
+    # the truth's resolution: RESOLVED times its seeds' difference, the points below it marked and listed
+    t = json.loads((out / "truth.json").read_text())["truths"]["shadow_box"]
+    assert t["resolution"] == pytest.approx(RESOLVED * t["seed_agreement"]["error"])
+    assert all(p["resolved"] == (p["error"] >= t["resolution"]) for p in points)
+    assert t["unresolved"] == [p["label"] for p in points if not p["resolved"]]
     # measured, not typed in: the planned point's error again, from its own render and the cached truths
     cached = validation.ReferenceCache(cache)
     ref = mean_truth(*(truth(scene, cached, 4, 1, seed) for seed in (1, 2)))

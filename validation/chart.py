@@ -16,7 +16,10 @@ shadow ray honoured (:mod:`validation.truth`): the mean of two renders of
 ``TRUTH_K x TRUTH_K`` stratified samples per pixel with independent seeds, area lights
 as their limit (``TRUTH_M x TRUTH_M`` light samples per camera sample). The two seeds'
 difference on the same error measure is written beside the chart (``truth.json``): the
-truth is trusted where it lies well below the smallest error plotted. The error measure
+truth is trusted where it lies well below the errors it measures. An error below
+:data:`RESOLVED` times that difference (the mean's own error is about half of it) is not
+resolved by the truth: such a point is marked (``resolved`` false, drawn faint below the
+chart's resolution line), its error an upper bound of what it shows, not a measurement. The error measure
 is :func:`raster.plan.image_error`: ``error`` over the covered pixels, and apart
 ``error_edges`` (pixels near an id edge) and ``error_interior``.
 
@@ -25,8 +28,9 @@ nearest surface of a pixel ray only, so there is no truth to chart them against.
 
 Outputs in ``out``: ``chart.json`` (a list of points, each ``{scene, renderer: "raster" |
 "mitsuba", options: {hsr, shading, shadows, ...} or {spp}, label, seconds, wall_s,
-error, error_edges, error_interior, peak_mib, predicted_s, planned}``), ``truth.json``
-(per scene: the truth's settings, its seeds' agreement, the smallest error plotted),
+error, error_edges, error_interior, resolved, peak_mib, predicted_s, planned}``),
+``truth.json`` (per scene: the truth's settings, its seeds' agreement, the resolution, the
+smallest error and the smallest resolved one, the points not resolved),
 ``<scene>.png`` and ``<scene>.svg`` (the charts) and ``index.html``.
 """
 
@@ -54,6 +58,8 @@ TRUTH_K, TRUTH_M, SEEDS = 32, 6, (1, 2)
 WIDTH = 160
 #: A point is near the front when no point is faster and more accurate both by this share.
 TOLERANCE = 0.1
+#: An error is resolved by the truth when it is at least this many times the two seeds' difference.
+RESOLVED = 5.0
 
 
 def chart_scene(scene: Scene, width: int = WIDTH) -> Scene:
@@ -142,7 +148,7 @@ def chart(scenes, out, *, width: int = WIDTH, truth_k: int = TRUTH_K, truth_m: i
     _write_json(out / "truth.json", {"truths": truths, "skipped": skipped})
     if figures:
         for name, _ in chosen:
-            draw(name, [p for p in points if p["scene"] == name], out)
+            draw(name, [p for p in points if p["scene"] == name], out, truths[name]["resolution"])
         write_html(out, points, truths, skipped)
     return {"points": points, "truths": truths, "skipped": skipped}
 
@@ -178,10 +184,16 @@ def _points(chosen, tasks, results, planned) -> tuple[list, dict]:
     truths = {}
     for name, (a, b) in refs.items():
         agreement = truth_agreement(a, b)
-        smallest = min(p["error"] for p in points if p["scene"] == name)
+        resolution = RESOLVED * agreement["error"]
+        mine = [p for p in points if p["scene"] == name]
+        for p in mine:
+            p["resolved"] = p["error"] >= resolution
+        smallest = min(p["error"] for p in mine)
         truths[name] = {"settings": {k: a.settings[k] for k in ("spp", "emitter_samples", "variant")},
-                        "seeds": list(SEEDS), "seed_agreement": agreement, "smallest_error": smallest,
-                        "ratio": smallest / max(agreement["error"], 1e-300)}
+                        "seeds": list(SEEDS), "seed_agreement": agreement, "resolution": resolution,
+                        "smallest_error": smallest, "ratio": smallest / max(agreement["error"], 1e-300),
+                        "smallest_resolved": min((p["error"] for p in mine if p["resolved"]), default=None),
+                        "unresolved": [p["label"] for p in mine if not p["resolved"]]}
     return points, truths
 
 
@@ -202,8 +214,9 @@ def _style(point):
     return colours.get(o["hsr"], "tab:gray"), markers.get(o["shading"], "o")
 
 
-def draw(name: str, points: list[dict], out) -> list[Path]:
-    """The chart of one scene as ``<name>.png`` and ``<name>.svg`` in ``out``."""
+def draw(name: str, points: list[dict], out, resolution: float | None = None) -> list[Path]:
+    """The chart of one scene as ``<name>.png`` and ``<name>.svg`` in ``out``; points below the
+    truth's ``resolution`` (an error) are drawn faint, under a dotted line at it."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -214,13 +227,17 @@ def draw(name: str, points: list[dict], out) -> list[Path]:
         colour, marker = _style(p)
         hollow = p["renderer"] == "raster" and p["options"]["shadows"] == "none"
         ax.scatter(p["seconds"], max(p["error"], 1e-12), c="white" if hollow else colour, edgecolors=colour,
-                   marker=marker, s=90 if p["planned"] else 26, zorder=3, linewidths=1.0)
+                   marker=marker, s=90 if p["planned"] else 26, zorder=3, linewidths=1.0,
+                   alpha=1.0 if p.get("resolved", True) else 0.3)
         ax.annotate(p["label"], (p["seconds"], max(p["error"], 1e-12)), fontsize=4.5, xytext=(3, 2),
                     textcoords="offset points", color="0.25")
     ladder = sorted((p for p in points if p["renderer"] == "mitsuba"), key=lambda p: p["seconds"])
     ax.plot([p["seconds"] for p in ladder], [p["error"] for p in ladder], color="black", lw=0.8, zorder=2,
             label="Mitsuba, independent sampler, 1 ... 256 spp")
     right = max(p["seconds"] for p in points) * 1.5
+    if resolution is not None:
+        ax.axhline(resolution, color="0.4", ls=":", lw=0.9, zorder=1,
+                   label=f"the truth's resolution ({RESOLVED:g} x its two seeds' difference): faint points below")
     for subset, style, text in ((points, "-", "Pareto front"), (raster_points(points), "--", "the raster's own front")):
         front = pareto(subset)
         ax.step([p["seconds"] for p in front] + [right], [p["error"] for p in front] + [front[-1]["error"]],
@@ -250,6 +267,13 @@ def draw(name: str, points: list[dict], out) -> list[Path]:
     return paths
 
 
+def _resolution_note(t) -> str:
+    if not t["unresolved"]:
+        return f"Every error is resolved (at least {RESOLVED:g} times the seeds' difference)."
+    return (f"{len(t['unresolved'])} points lie below the truth's resolution ({t['resolution']:.2g}, {RESOLVED:g} "
+            f"times the seeds' difference): their errors bound what they show, they do not measure it.")
+
+
 def write_html(out, points, truths, skipped) -> Path:
     """``index.html``: per scene its chart, the truth's check and the points by time."""
     rows = []
@@ -260,12 +284,13 @@ def write_html(out, points, truths, skipped) -> Path:
         agreement = t["seed_agreement"]["error"]
         rows.append(f"<h2>{html.escape(name)}</h2><img src='{html.escape(name)}.png' width='900'>"
                     f"<p>Truth: {t['settings']['spp']} spp, two seeds agree to {agreement:.2g}; the smallest error "
-                    f"plotted is {t['smallest_error']:.2g} ({t['ratio']:.1f} times that).</p>"
+                    f"plotted is {t['smallest_error']:.2g} ({t['ratio']:.1f} times that). "
+                    f"{_resolution_note(t)}</p>"
                     "<table><tr><th>point</th><th>CPU s</th><th>wall s</th><th>error</th><th>edges</th>"
                     "<th>interior</th><th>peak MiB</th><th></th></tr>")
         for p in scene_points:
             marks = " ".join(m for m, on in (("front", id(p) in front), ("raster front", id(p) in own),
-                                             ("planned", p["planned"])) if on)
+                                             ("planned", p["planned"]), ("not resolved", not p["resolved"])) if on)
             peak = "" if p["peak_mib"] is None else f"{p['peak_mib']:.1f}"
             rows.append(f"<tr><td>{html.escape(p['label'])}</td><td>{p['seconds']:.4f}</td><td>{p['wall_s']:.4f}</td>"
                         f"<td>{p['error']:.3g}</td><td>{p['error_edges']:.3g}</td><td>{p['error_interior']:.3g}</td>"
