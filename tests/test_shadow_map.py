@@ -24,6 +24,7 @@ import raster.shadows.map as map_module
 from raster.geometry import prepare
 from raster.hsr import get as get_method
 from raster.lights import LightSamples, PointLight
+from raster.plan import with_samples
 from raster.shadows import ShadowMap, TransparentOccluderWarning
 from raster.render import TransparencyWarning
 
@@ -406,6 +407,15 @@ def test_maps_beyond_the_memory_budget_are_refused_before_they_are_drawn():
         raster.render(scene, shadows="map", map_resolution=4096, memory_budget="64M")
     img = raster.render(scene, shadows="map", map_resolution=4096, memory_budget="1G")   # 22 M texels, 19 B each
     assert img.stats["shadow_map_texels"] * map_module.TEXEL < 2 ** 30 and img.shadow.any()
+
+
+def test_an_area_lights_maps_are_kept_one_sample_at_a_time():
+    # Its samples' maps together would need four times the budget; one sample's fit.
+    scene = with_samples(raster.load_scene("scenes/area.toml"), 3)
+    img = raster.render(scene, shadows="map", map_resolution=512, memory_budget="24M")
+    print("texels drawn:", img.stats["shadow_map_texels"], "in", img.stats["shadow_maps"], "maps")
+    assert img.stats["shadow_map_texels"] * map_module.KEPT_TEXEL > 3 * 24 * 2 ** 20
+    assert img.shadow.any() and (img.shadow < 1).any()
 
 
 @pytest.mark.parametrize("options, message", [

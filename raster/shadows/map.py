@@ -37,6 +37,11 @@ The drawn windows of a view's maps are kept together as one array of float64 dep
 that a block of points is tested against all of them at once; the render's visible points
 are placed in a view once, when its windows are fixed, and a block of them is then looked
 up where it was placed (within ``PLACEMENT_BYTES`` per render; beyond, at each look-up).
+A light of several samples, each with one origin (an area light), is tabled instead: at its
+first look-up every point is tested sample by sample, each sample's maps drawn, the
+blocked taps and those the bias decided kept per point and sample (two bytes) and the
+maps let go, so that one sample's maps are kept at a time, not every sample's; the
+look-ups read the table and mask the points that do not face the light.
 The Z-buffer's keys round the depths by less than 1e-10 relative for up to a million
 triangles, and the points are projected in their own float type (float32 in shading:
 6e-8 relative), both far below a bias of a texel.
@@ -147,6 +152,8 @@ class ShadowMap:
         self.frustums = [light.shadow_frustum() for light in scene.lights]
         self._views = {}
         self._maps = []
+        #: per light of several samples: (S, n) uint8 blocked and biased taps of ``all_points``
+        self._tables = {}
         #: bytes left for the views' placements of ``all_points`` (beyond: placed at each look-up)
         self.room = PLACEMENT_BYTES
         self.biased_taps = 0
@@ -169,29 +176,87 @@ class ShadowMap:
     def stats(self) -> dict:
         """Maps drawn, their texels, the taps the bias decided and the transparent objects
         that occluded as opaque."""
-        drawn = [m.depth.size for m in self._maps if m.depth is not None]
+        drawn = [m.texels for m in self._maps if m.texels]
         return {"shadow_maps": len(drawn), "shadow_map_texels": sum(drawn),
                 "shadow_map_biased": self.biased_taps, "shadow_map_transparent": self.transparent}
 
     def blocked(self, light_index, samples, points, normal):
+        hint_rows = self._rows(points)
+        if hint_rows is not None and samples.count > 1 and samples.origin is not None \
+                and samples.origin.shape[1] == 1:
+            return self._tabled(light_index, samples, hint_rows, normal)
         seen = take_columns(self.seen_normal, points.source)
         position = points.position
         out = np.empty((samples.count, len(points)), dtype=np.float32)
         for s in range(samples.count):
             direction = samples.direction[s]
             facing = dot(direction, normal) > 0
-            cos = direction[:, 0] * seen[0]
-            cos += direction[:, 1] * seen[1]
-            cos += direction[:, 2] * seen[2]
-            with np.errstate(divide="ignore", over="ignore", invalid="ignore"):       # clamped below
-                tan = np.where(cos > 0, np.sqrt(np.maximum(1 - cos * cos, 0)) / cos, MAX_SLOPE)
-            texels = self.bias + self.slope_bias * (1 + (self.filter - 1) / 2) * np.minimum(tan, MAX_SLOPE)
+            texels = self._bias_texels(direction, seen)
             for view, rows in self._groups(light_index, samples, s):
                 if rows is None:
-                    out[s] = view.blocked(position, texels, facing, self._rows(points))
+                    out[s] = self._fraction(*view.counts(position, texels, facing, hint_rows))
                 else:
-                    out[s, rows] = view.blocked(position[rows], texels[rows], facing[rows])
+                    out[s, rows] = self._fraction(*view.counts(position[rows], texels[rows], facing[rows]))
         return out
+
+    def _bias_texels(self, direction, seen):
+        """The bias in texels (n,) of points whose geometric normals are ``seen`` (3, n), towards
+        the light along ``direction`` (n, 3)."""
+        cos = direction[:, 0] * seen[0]
+        cos += direction[:, 1] * seen[1]
+        cos += direction[:, 2] * seen[2]
+        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):       # clamped below
+            tan = np.where(cos > 0, np.sqrt(np.maximum(1 - cos * cos, 0)) / cos, MAX_SLOPE)
+        return self.bias + self.slope_bias * (1 + (self.filter - 1) / 2) * np.minimum(tan, MAX_SLOPE)
+
+    def _fraction(self, count, biased):
+        """The blocked fraction of points with ``count`` of their k x k taps blocked (and ``biased``
+        taps the bias decided, counted in the statistics)."""
+        self.biased_taps += int(biased.sum())
+        return count / (self.filter * self.filter)
+
+    def _tabled(self, light_index, samples, rows, normal):
+        """Blocked fractions (S, n) of the ``all_points`` rows ``rows`` under a light of several
+        samples, each with one origin, read from the light's table (:meth:`_table`)."""
+        if light_index not in self._tables:
+            self._tables[light_index] = self._table(light_index)
+        counts, biased = self._tables[light_index]
+        out = np.empty((samples.count, rows.stop - rows.start), dtype=np.float32)
+        for s in range(samples.count):
+            facing = dot(samples.direction[s], normal) > 0
+            out[s] = self._fraction(np.where(facing, counts[s, rows], 0), np.where(facing, biased[s, rows], 0))
+        return out
+
+    def _table(self, light_index):
+        """(S, n) uint8 blocked taps and taps the bias decided, at every point of ``all_points`` that
+        lies in a map, for each sample of light ``light_index`` (points facing the light or not:
+        the look-up masks them). The biases first, from the light's own samples; then sample by
+        sample, its maps drawn, every point tested and the maps let go: one sample's maps are
+        kept at a time, not every sample's."""
+        hint, light = self.all_points, self.scene.lights[light_index]
+        seen = take_columns(self.seen_normal, self._hint_sources())
+        texels, origins = None, None
+        for start in range(0, len(hint), BLOCK):
+            rows = slice(start, min(start + BLOCK, len(hint)))
+            samples = light.samples(hint[rows])
+            if texels is None:
+                texels, origins = np.empty((samples.count, len(hint)), dtype=np.float32), samples.origin[:, 0]
+            for s in range(samples.count):
+                texels[s, rows] = self._bias_texels(samples.direction[s], seen[:, rows])
+        counts = np.zeros((len(origins), len(hint)), dtype=np.uint8)
+        biased = np.zeros_like(counts)
+        for s, origin in enumerate(origins):
+            view = self._view(light_index, np.asarray(origin, dtype=np.float64))
+            for start in range(0, len(hint), BLOCK):
+                rows = slice(start, min(start + BLOCK, len(hint)))
+                counts[s, rows], biased[s, rows] = view.counts(hint[rows], texels[s, rows], None, rows)
+            view.release()
+        return counts, biased
+
+    def _hint_sources(self) -> np.ndarray:
+        """The source triangle of every point of ``all_points``."""
+        sets = [self.fragments] + ([self.fragments.centres] if self.fragments.centres is not self.fragments else [])
+        return np.concatenate([np.take(self.geometry.source, f.triangle) for f in sets])
 
     def _groups(self, light_index, samples, s):
         """(view, rows) for sample ``s``: the points grouped by the sample's origin (rows None: all)."""
@@ -227,16 +292,18 @@ class ShadowMap:
         return Camera(eye, eye + forward, up, widened, (res, res), near=NEAR * self.diagonal)
 
     def _test(self, flat, first, stride, depth, bias, valid, bounds=None):
-        """Blocked fraction (n,) of each point's k x k taps, at ``flat[first + dy stride + dx]``
-        (``stride`` the width of the point's window), for points at ``depth`` with ``bias``
-        (world units), where ``valid``: the share of the taps whose stored depth is nearer than
-        ``depth - bias``. ``bounds`` (x, y, width, height): the first taps' columns and rows in
-        their windows and the windows' sizes, where a point's taps may leave its window (those
-        are not blocked); None where every valid point's taps lie in it."""
+        """(n,) of each point's k x k taps at ``flat[first + dy stride + dx]`` (``stride`` the width
+        of the point's window), for points at ``depth`` with ``bias`` (world units), where
+        ``valid``: how many are blocked (their stored depth nearer than ``depth - bias``) and how
+        many the bias decided (nearer than ``depth``, but not by more than the bias). ``bounds``
+        (x, y, width, height): the first taps' columns and rows in their windows and the
+        windows' sizes, where a point's taps may leave its window (those are not blocked); None
+        where every valid point's taps lie in it."""
         k = self.filter
         count = np.zeros(len(first), dtype=np.int64)
+        biased = np.zeros(len(first), dtype=np.int64)
         if not flat.size:
-            return count.astype(np.float64)
+            return count, biased
         limit = depth - bias
         for dy in range(k):
             rows_in = valid if bounds is None else valid & (bounds[1] + dy >= 0) & (bounds[1] + dy < bounds[3])
@@ -245,9 +312,9 @@ class ShadowMap:
                 stored = np.take(flat, first if dy == dx == 0 else first + (dy * stride + dx), mode="clip")
                 blocked = tap & (stored < limit)
                 count += blocked
-                # taps the bias decided: nearer than the point, but not by more than the bias
-                self.biased_taps += int(np.count_nonzero(tap & (stored < depth))) - int(np.count_nonzero(blocked))
-        return count / (k * k)
+                biased += tap & (stored < depth)
+        biased -= count
+        return count, biased
 
     def _rows(self, points):
         """The rows of ``all_points`` that ``points`` are (a slice), or None for other points."""
@@ -276,6 +343,11 @@ class _Placed:
     texel: np.ndarray
     valid: np.ndarray
     map: np.ndarray | None
+
+    @property
+    def nbytes(self) -> int:
+        return sum(f.nbytes for f in (self.first, self.stride, self.depth, self.texel, self.valid, self.map)
+                   if isinstance(f, np.ndarray))
 
 
 class _View:
@@ -339,17 +411,21 @@ class _View:
             fields[1] = width[0]
         return _Placed(*fields)
 
-    def blocked(self, points, texels, facing, rows=None):
-        """Blocked fraction (n,) at world points (n, 3) whose bias is ``texels`` texels, 0 where
-        not ``facing``; ``rows``: the rows of the hint that the points are, if they are."""
+    def counts(self, points, texels, facing, rows=None):
+        """Blocked taps and taps the bias decided (n,) (see :meth:`ShadowMap._test`) at world points
+        (n, 3) whose bias is ``texels`` texels, none where not ``facing`` (None: every point);
+        ``rows``: the rows of the hint that the points are, if they are."""
+        if self.flat is None:
+            self._lay_out()
         if rows is not None and self.placed is not None:
             p = self.placed
-            valid = p.valid[rows] & facing
+            valid = p.valid[rows] if facing is None else p.valid[rows] & facing
             self._draw_asked(None if p.map is None else p.map[rows], valid)
             stride = p.stride[rows] if isinstance(p.stride, np.ndarray) else p.stride
             return self.owner._test(self.flat, p.first[rows], stride, p.depth[rows], p.texel[rows] * texels, valid)
         index, x0, y0, depth, texel, valid = self._taps(points)
-        valid &= facing
+        if facing is not None:
+            valid &= facing
         (offset, width, height), x, y, inside = self._inside(index, x0, y0)
         if not np.all(inside | ~valid):
             grow = self._reach(index, x0, y0, valid & ~inside, beyond_windows=True)
@@ -365,6 +441,16 @@ class _View:
         first += offset
         bounds = None if np.all(inside | ~valid) else (x, y, width, height)
         return self.owner._test(self.flat, first, width, depth, texel * texels, valid, bounds)
+
+    def release(self):
+        """Let the drawn maps and the placement go; they are drawn (and points placed) again
+        should a point ask."""
+        for depth_map in self.maps:
+            depth_map.depth = None
+        self.flat = None
+        if self.placed is not None:
+            self.owner.room += self.placed.nbytes
+            self.placed = None
 
     def _draw_asked(self, index, valid):
         """Draw the maps not drawn yet that valid points are looked up in, into their places in ``flat``."""
@@ -426,6 +512,8 @@ class _Map:
     def __init__(self, owner, size):
         self.owner, self.size = owner, size
         self.window = self.depth = None
+        #: texels of the window when last drawn (0: never drawn)
+        self.texels = 0
         owner._maps.append(self)
 
     def widen(self, box):
@@ -450,7 +538,9 @@ class _Map:
         budget.check({f"{kept:,} texels kept": kept * KEPT_TEXEL,
                       f"a {x1 - x0} x {y1 - y0} window": (x1 - x0) * (y1 - y0) * TEXEL},
                      self.owner.memory_budget, f"shadow maps (map_resolution={self.owner.resolution})")
-        return self.draw()
+        depth = self.draw()
+        self.texels = depth.size
+        return depth
 
 
 class _Perspective(_Map):
