@@ -409,6 +409,26 @@ def test_maps_beyond_the_memory_budget_are_refused_before_they_are_drawn():
     assert img.stats["shadow_map_texels"] * map_module.TEXEL < 2 ** 30 and img.shadow.any()
 
 
+class _SplitBulbs(_TwoBulbs):
+    """Two samples whose origins move with the side of the scene a point is on (x < 0 or not)."""
+
+    def samples(self, points):
+        shift = np.where(points[:, 0] < 0, -0.3, 0.3).astype(points.dtype)[None, :, None] * np.array([1, 0, 0])
+        origin = (np.stack([self.a, self.b])[:, None] + shift).astype(points.dtype)
+        d = origin - points[None]
+        dist = np.linalg.norm(d, axis=-1)
+        return LightSamples(d / dist[..., None], dist, 0.5 / dist ** 2, self.intensity, origin)
+
+
+def test_a_light_whose_sample_origins_differ_from_point_to_point_is_grouped_by_origin(monkeypatch):
+    scene = _scene("shadow_box").replace(lights=[_SplitBulbs((0.6, 2.2, 0.0), (-0.6, 2.0, 0.4), (6, 6, 6))])
+    grouped = raster.render(scene, shadows="map", map_resolution=256)
+    monkeypatch.setattr(map_module.ShadowMap, "_rows", lambda self, points: None)
+    again = raster.render(scene, shadows="map", map_resolution=256)
+    assert grouped.stats["shadow_maps"] > 6 and grouped.shadow.any()
+    assert np.array_equal(grouped.shadow, again.shadow)
+
+
 def test_an_area_lights_maps_are_kept_one_sample_at_a_time():
     # Its samples' maps together would need four times the budget; one sample's fit.
     scene = with_samples(raster.load_scene("scenes/area.toml"), 3)

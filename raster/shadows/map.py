@@ -182,9 +182,11 @@ class ShadowMap:
 
     def blocked(self, light_index, samples, points, normal):
         hint_rows = self._rows(points)
-        if hint_rows is not None and samples.count > 1 and samples.origin is not None \
-                and samples.origin.shape[1] == 1:
-            return self._tabled(light_index, samples, hint_rows, normal)
+        if hint_rows is not None and samples.count > 1 and samples.origin is not None:
+            if light_index not in self._tables:
+                self._tables[light_index] = self._table(light_index)
+            if self._tables[light_index] is not None:
+                return self._tabled(self._tables[light_index], samples, hint_rows, normal)
         seen = take_columns(self.seen_normal, points.source)
         position = points.position
         out = np.empty((samples.count, len(points)), dtype=np.float32)
@@ -215,12 +217,10 @@ class ShadowMap:
         self.biased_taps += int(biased.sum())
         return count / (self.filter * self.filter)
 
-    def _tabled(self, light_index, samples, rows, normal):
+    def _tabled(self, table, samples, rows, normal):
         """Blocked fractions (S, n) of the ``all_points`` rows ``rows`` under a light of several
-        samples, each with one origin, read from the light's table (:meth:`_table`)."""
-        if light_index not in self._tables:
-            self._tables[light_index] = self._table(light_index)
-        counts, biased = self._tables[light_index]
+        samples, read from its ``table`` (:meth:`_table`)."""
+        counts, biased = table
         out = np.empty((samples.count, rows.stop - rows.start), dtype=np.float32)
         for s in range(samples.count):
             facing = dot(samples.direction[s], normal) > 0
@@ -232,13 +232,16 @@ class ShadowMap:
         lies in a map, for each sample of light ``light_index`` (points facing the light or not:
         the look-up masks them). The biases first, from the light's own samples; then sample by
         sample, its maps drawn, every point tested and the maps let go: one sample's maps are
-        kept at a time, not every sample's."""
+        kept at a time, not every sample's. None for a light whose samples' origins differ from
+        point to point (its points are grouped by origin at each look-up instead)."""
         hint, light = self.all_points, self.scene.lights[light_index]
         seen = take_columns(self.seen_normal, self._hint_sources())
         texels, origins = None, None
         for start in range(0, len(hint), BLOCK):
             rows = slice(start, min(start + BLOCK, len(hint)))
             samples = light.samples(hint[rows])
+            if samples.origin.shape[1] != 1 and np.ptp(samples.origin, axis=1).any():
+                return None
             if texels is None:
                 texels, origins = np.empty((samples.count, len(hint)), dtype=np.float32), samples.origin[:, 0]
             for s in range(samples.count):
