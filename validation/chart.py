@@ -215,36 +215,42 @@ def _style(point):
 
 
 def draw(name: str, points: list[dict], out, resolution: float | None = None) -> list[Path]:
-    """The chart of one scene as ``<name>.png`` and ``<name>.svg`` in ``out``; points below the
-    truth's ``resolution`` (an error) are drawn faint, under a dotted line at it."""
+    """The chart of one scene as ``<name>.png`` and ``<name>.svg`` in ``out``. A point below the
+    truth's ``resolution`` (an error) is drawn faint on the dotted line at it, with a caret
+    down: its error is at most that, the truth cannot tell how much less."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    def shown(error):
+        return max(error, resolution or 1e-12)
+
     fig, ax = plt.subplots(figsize=(11, 7.5))
     for p in points:
         colour, marker = _style(p)
         hollow = p["renderer"] == "raster" and p["options"]["shadows"] == "none"
-        ax.scatter(p["seconds"], max(p["error"], 1e-12), c="white" if hollow else colour, edgecolors=colour,
-                   marker=marker, s=90 if p["planned"] else 26, zorder=3, linewidths=1.0,
-                   alpha=1.0 if p.get("resolved", True) else 0.3)
-        ax.annotate(p["label"], (p["seconds"], max(p["error"], 1e-12)), fontsize=4.5, xytext=(3, 2),
+        resolved = p.get("resolved", True)
+        ax.scatter(p["seconds"], shown(p["error"]), c="white" if hollow else colour, edgecolors=colour,
+                   marker=marker, s=90 if p["planned"] else 26, zorder=3, linewidths=1.0, alpha=1.0 if resolved else 0.3)
+        if not resolved:
+            ax.scatter(p["seconds"], shown(p["error"]), marker=7, s=30, c=colour, alpha=0.5, zorder=3)
+        ax.annotate(p["label"], (p["seconds"], shown(p["error"])), fontsize=4.5, xytext=(3, 2),
                     textcoords="offset points", color="0.25")
     ladder = sorted((p for p in points if p["renderer"] == "mitsuba"), key=lambda p: p["seconds"])
-    ax.plot([p["seconds"] for p in ladder], [p["error"] for p in ladder], color="black", lw=0.8, zorder=2,
+    ax.plot([p["seconds"] for p in ladder], [shown(p["error"]) for p in ladder], color="black", lw=0.8, zorder=2,
             label="Mitsuba, independent sampler, 1 ... 256 spp")
     right = max(p["seconds"] for p in points) * 1.5
     if resolution is not None:
         ax.axhline(resolution, color="0.4", ls=":", lw=0.9, zorder=1,
-                   label=f"the truth's resolution ({RESOLVED:g} x its two seeds' difference): faint points below")
+                   label=f"the truth's resolution ({RESOLVED:g} x its seeds' difference); faint on it: below it")
     for subset, style, text in ((points, "-", "Pareto front"), (raster_points(points), "--", "the raster's own front")):
         front = pareto(subset)
-        ax.step([p["seconds"] for p in front] + [right], [p["error"] for p in front] + [front[-1]["error"]],
+        ax.step([p["seconds"] for p in front] + [right], [shown(p["error"]) for p in front] + [shown(front[-1]["error"])],
                 where="post", color="tab:orange", ls=style, lw=1.2, zorder=1, label=text)
     for p in points:
         if p["planned"]:
-            ax.scatter(p["seconds"], p["error"], marker="*", s=260, facecolors="none", edgecolors="gold",
+            ax.scatter(p["seconds"], shown(p["error"]), marker="*", s=260, facecolors="none", edgecolors="gold",
                        linewidths=1.5, zorder=4, label=f"planner's choice: {p['label']}")
     for hsr, colour in (("zbuffer", "tab:blue"), ("abuffer", "tab:red"), ("scanline", "tab:green"),
                         ("warnock", "tab:purple"), ("backface", "tab:cyan")):
@@ -258,7 +264,7 @@ def draw(name: str, points: list[dict], out, resolution: float | None = None) ->
     ax.set_ylabel("error to the converged truth (mean relative, covered pixels)")
     ax.set_title(f"{name}: speed against accuracy")
     ax.grid(True, which="both", lw=0.3, alpha=0.5)
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     out = Path(out)
     paths = [out / f"{name}.png", out / f"{name}.svg"]
     fig.savefig(paths[0], dpi=150, bbox_inches="tight")
