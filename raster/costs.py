@@ -15,18 +15,18 @@ shading mode's work once per frame (interpolation, the ambient term) and ``light
 work per light sample (one light's direct term); they are told apart by renders under one
 and under :data:`LIGHTS` point lights.
 
-A map of a light at a finite distance draws only the windows its points reach, a share of
-its ``faces R^2`` texels that ``texel`` averages over; an orthographic map of a light at
-infinity is drawn whole (``texel_whole``). ``cost(hsr)`` is the hidden-surface method's own ``Method.cost`` (its whole-frame time
+``cost(hsr)`` is the hidden-surface method's own ``Method.cost`` (its whole-frame time
 relative to the Z-buffer's), applied to all but the shadow passes' set-up: a method that
-shades more points than pixels (the A-buffer's fragments) tests as many more for shadow. A shadow map of
-resolution ``R`` draws ``faces R^2`` texels per light sample: six faces for a light that
-shines every way, one for a light at infinity or with a frustum. The coefficients
-(seconds per pixel, triangle, object, frame and texel) are fitted by least squares to
-renders of spheres on a floor, at two image sizes, two tessellations and two numbers of
-spheres (:func:`measure`), and kept in ``costs.json``
-beside this module with the machine they were measured on; ``python -m raster.costs``
-measures them again.
+shades more points than pixels (the A-buffer's fragments) tests as many more for shadow.
+A shadow map of resolution ``R`` has ``faces R^2`` texels per light sample: six faces for
+a light that shines every way, one for a light with a frustum or at infinity. Of a light
+at a finite distance only the windows its points reach are drawn, a share of those texels
+that ``texel`` averages over; an orthographic map of a light at infinity is drawn whole
+(``texel_whole``). The coefficients (seconds per pixel, triangle, object, frame and
+texel) are fitted by least squares to renders of spheres on a floor, at two image sizes,
+two tessellations and two numbers of spheres (:func:`measure`), and kept in
+``costs.json`` beside this module with the machine they were measured on; ``python -m
+raster.costs`` measures them again.
 """
 
 from __future__ import annotations
@@ -128,8 +128,8 @@ def measure(repeats: int = REPEATS) -> dict:
     return {
         "measured": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}",
         "how": f"python -m raster.costs: least CPU time of {repeats} renders after a warm-up, spheres on a floor, "
-               f"no, one and {LIGHTS} point lights or a directional light, sizes {SIZES}, sphere segments {SEGMENTS}, spheres {BALLS}, "
-               f"maps {MAP_RESOLUTIONS}",
+               f"no, one and {LIGHTS} point lights or a directional light, sizes {SIZES}, sphere segments "
+               f"{SEGMENTS}, spheres {BALLS}, maps {MAP_RESOLUTIONS}",
         "base": dict(zip(keys, _fit(rows, base))),
         "shade": {m: dict(zip(keys, _fit(rows, shade[m]))) for m in modes},
         "light": {m: dict(zip(keys, _fit(rows, light[m]))) for m in modes},

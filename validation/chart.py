@@ -232,7 +232,8 @@ def draw(name: str, points: list[dict], out, resolution: float | None = None) ->
         hollow = p["renderer"] == "raster" and p["options"]["shadows"] == "none"
         resolved = p.get("resolved", True)
         ax.scatter(p["seconds"], shown(p["error"]), c="white" if hollow else colour, edgecolors=colour,
-                   marker=marker, s=90 if p["planned"] else 26, zorder=3, linewidths=1.0, alpha=1.0 if resolved else 0.3)
+                   marker=marker, s=90 if p["planned"] else 26, zorder=3, linewidths=1.0,
+                   alpha=1.0 if resolved else 0.3)
         if not resolved:
             ax.scatter(p["seconds"], shown(p["error"]), marker=7, s=30, c=colour, alpha=0.5, zorder=3)
         ax.annotate(p["label"], (p["seconds"], shown(p["error"])), fontsize=4.5, xytext=(3, 2),
@@ -246,8 +247,9 @@ def draw(name: str, points: list[dict], out, resolution: float | None = None) ->
                    label=f"the truth's resolution ({RESOLVED:g} x its seeds' difference); faint on it: below it")
     for subset, style, text in ((points, "-", "Pareto front"), (raster_points(points), "--", "the raster's own front")):
         front = pareto(subset)
-        ax.step([p["seconds"] for p in front] + [right], [shown(p["error"]) for p in front] + [shown(front[-1]["error"])],
-                where="post", color="tab:orange", ls=style, lw=1.2, zorder=1, label=text)
+        errors = [shown(p["error"]) for p in front]
+        ax.step([p["seconds"] for p in front] + [right], errors + errors[-1:], where="post", color="tab:orange",
+                ls=style, lw=1.2, zorder=1, label=text)
     for p in points:
         if p["planned"]:
             ax.scatter(p["seconds"], shown(p["error"]), marker="*", s=260, facecolors="none", edgecolors="gold",
