@@ -126,10 +126,11 @@ def _by_options(points, name):
 
 @pytest.mark.slow
 def test_the_planners_choice_is_on_the_measured_front_of_every_scene_but_at_most_one(shipped):
-    """The exact plan within 10 % of the raster's own front. At most one scene may miss: the
-    two processes of the sweep share the machine's memory, and a frame's least CPU time of
-    a few runs moves by more than 10 % between sweeps (0, 0 and 1 misses in three runs,
-    printed)."""
+    """The exact plan within 10 % of the raster's own front. At most one scene may miss: on
+    cyclic.toml aliasing along the thin sticks outweighs their shadows, and the A-buffer
+    without shadows (5.4 ms, error 0.034) costs about what the exact Z-buffer with volumes
+    does (4.6 ms, 0.11), so the exact plan falls just off the front in some runs (2 of 5
+    since the sweep times the raster beside raster frames only; printed)."""
     scenes, result = shipped
     off = []
     for name in result["truths"]:
@@ -164,7 +165,7 @@ def test_error_targets_are_met_by_the_measured_error_and_lie_on_the_front(shippe
             if not near_front(raster_points(points), point):
                 off_front.append((name, target, point["label"]))
     print(f"off the raster's front (beyond 10 %): {len(off_front)} of {cases}: {off_front}")
-    assert len(off_front) <= cases // 20       # 0, 0 and 2 of 80 in three runs: the same timing noise
+    assert len(off_front) <= cases // 20       # 0 of 80 in each of five runs
 
 
 @pytest.mark.slow

@@ -9,7 +9,8 @@ Each is a point: CPU seconds per frame (x) against its error to the truth (y), b
 log scales; the Pareto front (the points no other point beats in both) is drawn, and the
 raster's own front (its configurations only: what the planner chooses among), and the
 planner's own choice (:func:`raster.plan`, no target) is marked. Every number is measured in
-the run that draws the chart (:mod:`validation.sweep`).
+the run that draws the chart (:mod:`validation.sweep`); Mitsuba's tasks run first, so that
+the raster's frames are timed beside each other only.
 
 The truth is Mitsuba's converged pixel-area average with the textbook plugins and every
 shadow ray honoured (:mod:`validation.truth`): the mean of two renders of
@@ -128,15 +129,17 @@ def chart(scenes, out, *, width: int = WIDTH, truth_k: int = TRUTH_K, truth_m: i
     if not chosen:
         raise SceneError("chart: no scene to chart" + (f" ({'; '.join(f'{k}: {v}' for k, v in skipped.items())})"
                                                        if skipped else ""))
-    tasks, planned = [], {}
+    mitsuba_tasks, raster_tasks, planned = [], [], {}
     for name, scene in chosen:
         planned[name] = plan(scene).config
         raster_configs = list(configs(scene) if configs is not None else candidates(scene))
         if planned[name] not in raster_configs:
             raster_configs.append(planned[name])
-        tasks += [Truth(name, scene, truth_k, truth_m, seed) for seed in SEEDS]
-        tasks += [Raster(name, scene, c, repeats) for c in raster_configs]
-        tasks += [Ladder(name, scene, spp) for spp in ladder]
+        mitsuba_tasks += [Truth(name, scene, truth_k, truth_m, seed) for seed in SEEDS]
+        mitsuba_tasks += [Ladder(name, scene, spp) for spp in ladder]
+        raster_tasks += [Raster(name, scene, c, repeats) for c in raster_configs]
+    # Mitsuba's tasks first: a raster frame is then timed beside other raster frames only.
+    tasks = mitsuba_tasks + raster_tasks
     if scheduler is not None:
         results = run_dask(tasks, scheduler, cache_directory, progress)
     else:
@@ -181,6 +184,8 @@ def _points(chosen, tasks, results, planned) -> tuple[list, dict]:
         else:
             point.update(predicted_s=None, planned=False)
         points.append(point)
+    order = {name: k for k, (name, _) in enumerate(chosen)}
+    points.sort(key=lambda p: (order[p["scene"]], p["renderer"] == "mitsuba"))      # per scene, as rendered
     truths = {}
     for name, (a, b) in refs.items():
         agreement = truth_agreement(a, b)
