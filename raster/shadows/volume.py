@@ -420,14 +420,21 @@ class Volume:
 
     def _pairs(self, table: _Spans, at, pixel) -> tuple[np.ndarray, np.ndarray]:
         """(fan triangle, point) for every fragment of ``table`` in the pixel of a point ``at``
-        (m,) at ``pixel`` (m,): the spans of the points' rows expanded, matched by pixel."""
-        order = np.argsort(pixel, kind="stable")
-        first_row, last_row = pixel[order[0]] // self.width, pixel[order[-1]] // self.width
+        (m,) at ``pixel`` (m,): the spans of the points' rows expanded, matched by pixel (by a
+        look-up table where no two points share a pixel, as with the opaque methods)."""
+        first_row, last_row = pixel.min() // self.width, pixel.max() // self.width
         base = first_row * self.width
-        number = np.bincount(pixel - base, minlength=(last_row - first_row + 1) * self.width)
-        start = np.cumsum(number) - number
         tri, frag_pixel = table.fragments(first_row, last_row, self.width)
         local = frag_pixel - base
+        point_at = np.full((last_row - first_row + 1) * self.width, -1)
+        point_at[pixel - base] = at
+        if np.count_nonzero(point_at >= 0) == len(at):
+            k = point_at[local]
+            hits = np.flatnonzero(k >= 0)
+            return tri[hits], k[hits]
+        order = np.argsort(pixel, kind="stable")
+        number = np.bincount(pixel - base, minlength=len(point_at))
+        start = np.cumsum(number) - number
         hits = np.flatnonzero(number[local])
         run, offset = expand(number[local[hits]])
         return tri[hits][run], at[order[start[local[hits]][run] + offset]]
