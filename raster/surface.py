@@ -134,12 +134,17 @@ def surface_points(geometry: Geometry, x, y, triangle, dtype=np.float32) -> Surf
                          ray=(ray_x, ray_y, length), view=geometry.view, camera_z64=z)
 
 
+def block_rows(count: int, size: int = BLOCK):
+    """Slices of consecutive rows, ``size`` at a time, covering ``count`` rows."""
+    for start in range(0, count, size):
+        yield slice(start, min(start + size, count))
+
+
 def positions(geometry: Geometry, fragments, dtype=np.float32) -> np.ndarray:
     """(F, 3) world points of every fragment's sample point, bit for bit as the
     :class:`SurfacePoints` of :func:`blocks` give them."""
     out = np.empty((3, len(fragments)), dtype=dtype)
-    for start in range(0, len(fragments), BLOCK):
-        rows = slice(start, min(start + BLOCK, len(fragments)))
+    for rows in block_rows(len(fragments)):
         x, y = fragments.sample_points(rows)
         camera_z = _camera_z(geometry, fragments.triangle[rows], x, y).astype(dtype)
         world_points(geometry.view, *_rays(geometry.view, x, y, np.dtype(dtype).type), camera_z, out=out[:, rows])
@@ -162,8 +167,7 @@ def _rays(cam, x, y, dtype):
 
 def blocks(geometry: Geometry, fragments, size: int = BLOCK, dtype=np.float32):
     """(rows, SurfacePoints) for consecutive blocks of ``size`` fragments."""
-    for start in range(0, len(fragments), size):
-        rows = slice(start, min(start + size, len(fragments)))
+    for rows in block_rows(len(fragments), size):
         x, y = fragments.sample_points(rows)
         points = surface_points(geometry, x, y, fragments.triangle[rows], dtype)
         points.origin = (fragments, rows)

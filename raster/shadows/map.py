@@ -97,7 +97,7 @@ from ..arrays import apply, dot, take_columns
 from ..camera import Camera
 from ..geometry import prepare
 from ..hsr.zbuffer import depth_keys
-from ..surface import BLOCK, positions
+from ..surface import block_rows, positions
 
 #: The largest tan(theta) of the slope term (theta about 84 degrees); points whose geometric
 #: normal faces away from the light get it too.
@@ -168,9 +168,15 @@ class ShadowMap:
     def all_points(self) -> np.ndarray:
         """(n, 3) float32 every point a map may be asked about: the fragments' sample points
         and the pixel centres', as the shading stage computes them (the maps' windows)."""
-        sets = [self.fragments] + ([self.fragments.centres] if self.fragments.centres is not self.fragments else [])
-        parts = [positions(self.geometry, f) for f in sets]
+        parts = [positions(self.geometry, f) for f in self._hint_sets]
         return parts[0] if len(parts) == 1 else np.concatenate([p.T for p in parts], axis=1).T
+
+    @property
+    def _hint_sets(self) -> list:
+        """The fragments whose points ``all_points`` holds, in its order: the fragments, then
+        the pixel centres' where they are others."""
+        centres = self.fragments.centres
+        return [self.fragments] + ([centres] if centres is not self.fragments else [])
 
     @property
     def stats(self) -> dict:
@@ -237,8 +243,7 @@ class ShadowMap:
         hint, light = self.all_points, self.scene.lights[light_index]
         seen = take_columns(self.seen_normal, self._hint_sources())
         texels, origins = None, None
-        for start in range(0, len(hint), BLOCK):
-            rows = slice(start, min(start + BLOCK, len(hint)))
+        for rows in block_rows(len(hint)):
             samples = light.samples(hint[rows])
             if samples.origin.shape[1] != 1 and np.ptp(samples.origin, axis=1).any():
                 return None
@@ -250,16 +255,14 @@ class ShadowMap:
         biased = np.zeros_like(counts)
         for s, origin in enumerate(origins):
             view = self._view(light_index, np.asarray(origin, dtype=np.float64))
-            for start in range(0, len(hint), BLOCK):
-                rows = slice(start, min(start + BLOCK, len(hint)))
+            for rows in block_rows(len(hint)):
                 counts[s, rows], biased[s, rows] = view.counts(hint[rows], texels[s, rows], None, rows)
             view.release()
         return counts, biased
 
     def _hint_sources(self) -> np.ndarray:
         """The source triangle of every point of ``all_points``."""
-        sets = [self.fragments] + ([self.fragments.centres] if self.fragments.centres is not self.fragments else [])
-        return np.concatenate([np.take(self.geometry.source, f.triangle) for f in sets])
+        return np.concatenate([np.take(self.geometry.source, f.triangle) for f in self._hint_sets])
 
     def _groups(self, light_index, samples, s):
         """(view, rows) for sample ``s``: the points grouped by the sample's origin (rows None: all)."""
@@ -324,13 +327,12 @@ class ShadowMap:
         if points.origin is None:
             return None
         fragments, rows = points.origin
-        if fragments is self.fragments:
-            base = 0
-        elif fragments is self.fragments.centres:
-            base = len(self.fragments)
-        else:
-            return None
-        return slice(base + rows.start, base + rows.stop)
+        base = 0
+        for hint_set in self._hint_sets:
+            if fragments is hint_set:
+                return slice(base + rows.start, base + rows.stop)
+            base += len(hint_set)
+        return None
 
 
 @dataclass
@@ -369,8 +371,8 @@ class _View:
         self.owner, self.maps, self.placed = owner, maps, None
         taps, clipped = [], False
         if hint is not None and len(hint):
-            for start in range(0, len(hint), BLOCK):              # in blocks: the temporaries stay in cache
-                taps.append(self._taps(hint[start:start + BLOCK]))
+            for rows in block_rows(len(hint)):              # in blocks: the temporaries stay in cache
+                taps.append(self._taps(hint[rows]))
                 for m, (box, whole) in self._reach(*taps[-1][:3], taps[-1][5]).items():
                     maps[m].widen(box)
                     clipped |= not whole
