@@ -547,11 +547,16 @@ def _exact(scene: Scene, given: dict) -> Plan:
     return Plan(cfg, why, predicted_seconds(scene, cfg))
 
 
+def at_width(scene: Scene, width: int) -> Scene:
+    """``scene`` rendered ``width`` pixels wide, its aspect kept (the scene itself at its own width)."""
+    w, h = scene.camera.size
+    return scene if width == w else scene.with_size((width, max(1, round(h * width / w))))
+
+
 def probe_scene(scene: Scene) -> Scene:
     """The scene at the probe's size (:data:`PROBE_SCALE`, at least :data:`PROBE_MIN_WIDTH` wide)."""
-    w, h = scene.camera.size
-    width = min(w, max(PROBE_MIN_WIDTH, round(w * PROBE_SCALE)))
-    return scene.with_size((width, max(1, round(h * width / w))))
+    w = scene.camera.width
+    return at_width(scene, min(w, max(PROBE_MIN_WIDTH, round(w * PROBE_SCALE))))
 
 
 def predicted_errors(scene: Scene, configs: list[Config]) -> tuple[dict, dict]:
@@ -650,16 +655,14 @@ def _aliasing(scene: Scene, probe: Scene, ref: Config, image) -> dict:
     each fragment once: its share is that of the pixels away from id edges (shadow edges
     and shading inside a pixel). Beyond :data:`ALIASING_WIDTH`, both are scaled by that
     width over the image's: edges are a share of the pixels that falls as they grow."""
-    w = min(scene.camera.width, ALIASING_WIDTH)
-    at = probe if w == probe.camera.width else scene.with_size((w, max(1, round(scene.camera.height * w /
-                                                                                  scene.camera.width))))
-    h = at.camera.height
+    at = at_width(scene, min(scene.camera.width, ALIASING_WIDTH))
+    w, h = at.camera.size
     fine = at.with_size((2 * w, 2 * h))
 
     def average(cfg):
         return cfg.render(fine).rgb.reshape(h, 2, w, 2, 3).mean(axis=(1, 3))
 
-    one = image(ref) if at is probe else ref.render(at)
+    one = image(ref) if at.camera.size == probe.camera.size else ref.render(at)
     e = image_error(one.rgb, average(ref), average(ref.replace(shadows="none")), one.object_id)
     scale = RICHARDSON * w / scene.camera.width
     return {"one sample": e["error"] * scale, "abuffer": e["error_interior"] * (1 - e["edge_share"]) * scale}

@@ -19,8 +19,9 @@ as their limit (``TRUTH_M x TRUTH_M`` light samples per camera sample). The two 
 difference on the same error measure is written beside the chart (``truth.json``): the
 truth is trusted where it lies well below the errors it measures. An error below
 :data:`RESOLVED` times that difference (the mean's own error is about half of it) is not
-resolved by the truth: such a point is marked (``resolved`` false, drawn faint below the
-chart's resolution line), its error an upper bound of what it shows, not a measurement. The error measure
+resolved by the truth: such a point is marked (``resolved`` false, drawn faint on the
+chart's resolution line with a caret down), its error an upper bound of what it shows, not
+a measurement. The error measure
 is :func:`raster.plan.image_error`: ``error`` over the covered pixels, and apart
 ``error_edges`` (pixels near an id edge) and ``error_interior``.
 
@@ -45,7 +46,7 @@ import numpy as np
 
 from raster import Scene, SceneError, load_scene, validate
 from raster.files import write_atomically
-from raster.plan import candidates, image_error, plan, predicted_seconds
+from raster.plan import at_width, candidates, image_error, plan, predicted_seconds
 from raster.scene import is_transparent
 
 from .sweep import REPEATS, Ladder, Raster, Truth, run_dask, run_local
@@ -65,10 +66,7 @@ RESOLVED = 5.0
 
 def chart_scene(scene: Scene, width: int = WIDTH) -> Scene:
     """``scene`` at most ``width`` pixels wide, its aspect kept."""
-    w, h = scene.camera.size
-    if w <= width:
-        return scene
-    return scene.with_size((width, max(1, round(h * width / w))))
+    return at_width(scene, min(scene.camera.width, width))
 
 
 def _scenes(scenes, width) -> tuple[list, dict]:
