@@ -42,6 +42,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from raster.arrays import dot
+
 from .translate import twin_emitters
 
 EDGE_TIE_PIXELS = 1e-3
@@ -139,10 +141,6 @@ def winding_numbers(scene, point) -> np.ndarray:
     tri = scene.triangles
     a, b, c = (tri.world[:, k] - np.asarray(point, dtype=np.float64) for k in range(3))
     la, lb, lc = (np.linalg.norm(v, axis=1) for v in (a, b, c))
-
-    def dot(u, v):
-        return np.einsum("ij,ij->i", u, v)
-
     solid = 2 * np.arctan2(dot(a, np.cross(b, c)), la * lb * lc + dot(a, b) * lc + dot(a, c) * lb + dot(b, c) * la)
     return np.bincount(tri.object, weights=solid, minlength=len(scene.objects)) / (4 * np.pi)
 
@@ -188,9 +186,9 @@ def visibility(scene, geometry, ref_geometry, image, ref) -> dict:
         depth_tie = both & (np.abs(d_raster - d_ref) <= DEPTH_TIE * np.maximum(d_raster, d_ref))
     # The eye inside a closed object: Mitsuba meets one of its faces from behind (which the
     # raster culls) and the raster sees nothing there or something farther.
-    tri, eye, inside = scene.triangles, scene.camera.eye, enclosing(scene)
+    inside = enclosing(scene)
     around = np.isin(ref.object_id[ys, xs], inside) & (g >= 0)
-    around[around] = np.einsum("ij,ij->i", tri.world[g[around], 0] - eye, tri.cross[g[around]]) > 0
+    around[around] = ref_geometry.backfacing[g[around]]
     with np.errstate(invalid="ignore"):
         around &= ~(d_raster <= d_ref)
     edge_tie = ~around & (distance <= EDGE_TIE_PIXELS)
