@@ -165,7 +165,7 @@ def test_error_targets_are_met_by_the_measured_error_and_lie_on_the_front(shippe
             if not near_front(raster_points(points), point):
                 off_front.append((name, target, point["label"]))
     print(f"off the raster's front (beyond 10 %): {len(off_front)} of {cases}: {off_front}")
-    assert len(off_front) <= cases // 20       # 0 of 80 in each of four runs
+    assert len(off_front) <= cases // 20       # 0 of 80 in four sweeps, 1 in a fifth
 
 
 @pytest.mark.slow
