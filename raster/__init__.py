@@ -14,7 +14,7 @@ The stages, one folder or module each: the scene (``camera``, ``mesh``, ``scene`
 for Mitsuba 3, ``output/mitsuba.py``).
 """
 
-from . import mesh
+from . import memory, mesh
 from .camera import Camera
 from .errors import SceneError
 from .geometry import prepare
