@@ -213,9 +213,15 @@ class ShadowMap:
         cos = direction[:, 0] * seen[0]
         cos += direction[:, 1] * seen[1]
         cos += direction[:, 2] * seen[2]
-        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):       # clamped below
-            tan = np.where(cos > 0, np.sqrt(np.maximum(1 - cos * cos, 0)) / cos, MAX_SLOPE)
-        return self.bias + self.slope_bias * (1 + (self.filter - 1) / 2) * np.minimum(tan, MAX_SLOPE)
+        tan = np.maximum(1 - cos * cos, 0)
+        np.sqrt(tan, out=tan)
+        with np.errstate(over="ignore"):                        # clamped below
+            tan /= np.maximum(cos, np.finfo(cos.dtype).tiny)
+        np.copyto(tan, MAX_SLOPE, where=~(cos > 0))             # facing away: MAX_SLOPE
+        np.minimum(tan, MAX_SLOPE, out=tan)
+        tan *= self.slope_bias * (1 + (self.filter - 1) / 2)
+        tan += self.bias
+        return tan
 
     def _fraction(self, count, biased):
         """The blocked fraction of points with ``count`` of their k x k taps blocked (and ``biased``
@@ -389,10 +395,16 @@ class _View:
     def _taps(self, points):
         """(map, x0, y0, z, texel, valid): the first of each point's k x k taps (map texels)."""
         index, u, v, z, texel, valid = self.locate(points)
-        valid &= np.isfinite(u) & np.isfinite(v)           # beyond the float type's range: in no map
-        k = self.owner.filter
-        x0, y0 = (np.floor(np.where(valid, c, 0) - (k - 1) / 2).astype(np.int64) for c in (u, v))
-        return index, x0, y0, z, texel, valid
+        valid &= np.isfinite(u)
+        valid &= np.isfinite(v)                            # beyond the float type's range: in no map
+        k, invalid = self.owner.filter, ~valid
+        corner = []
+        for c in (u, v):
+            np.copyto(c, 0, where=invalid)
+            if k > 1:
+                c -= (k - 1) / 2
+            corner.append(np.floor(c, out=c).astype(np.int64))
+        return index, *corner, z, texel, valid
 
     def _place(self, taps) -> _Placed | None:
         """The hint's points placed (from their ``taps``, block by block; every valid point's
@@ -603,10 +615,11 @@ class _Perspective(_Map):
 def _image(cam, dtype, x, y, z):
     """Map coordinates, z, texel size and validity of camera-space points (x, y, z) of a perspective map."""
     valid = z > cam.near
-    scale = dtype.type(cam.focal) / np.where(valid, z, 1)
-    u = x * scale
+    with np.errstate(divide="ignore", invalid="ignore"):     # z <= near: not valid, its (u, v) unused
+        scale = dtype.type(cam.focal) / z
+        u = x * scale
+        v = y * scale
     u += dtype.type(0.5 * cam.width)
-    v = y * scale
     v += dtype.type(0.5 * cam.height)
     return u, v, z, z / dtype.type(cam.focal), valid
 
@@ -665,8 +678,9 @@ class _Cube(_View):
 
     def _camera_axis(self, k, d, along, face):
         """Camera coordinate ``k`` of each point in its face: the world coordinate its face reads, signed."""
-        read = [d[self.axis[2 * a, k]] for a in range(3)]
-        value = np.where(along[0], read[0], np.where(along[1], read[1], read[2]))
+        value = d[self.axis[0, k]] * along[0]              # one of the three is the point's
+        value += d[self.axis[2, k]] * along[1]
+        value += d[self.axis[4, k]] * along[2]
         value *= np.take(self.sign[:, k].astype(value.dtype), face)
         return value
 
