@@ -503,7 +503,7 @@ class _View:
             width, height = depth_map.size
             xs, ys = x0[rows], y0[rows]
             taps = (int(xs.min()), int(ys.min()), int(xs.max()) + k, int(ys.max()) + k)
-            box = tuple(int(np.clip(b, 0, size)) for b, size in zip(taps, (width, height, width, height)))
+            box = tuple(min(max(b, 0), size) for b, size in zip(taps, (width, height, width, height)))
             if box[0] < box[2] and box[1] < box[3] and not (beyond_windows and _inside(box, depth_map.window)):
                 reach[m] = (box, box == taps)
         return reach
