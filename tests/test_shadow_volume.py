@@ -422,3 +422,18 @@ def test_a_curved_open_transparent_surface_passes_kt_at_each_crossing(mitsuba_re
     (s,) = result.shadows
     print({k: v for k, v in s.items() if k != "kind"})
     assert s["errors"] == 0 and s["agreement"] >= THRESHOLDS["shadow_agreement"]
+
+
+def test_shadow_polygons_end_just_beyond_the_farthest_surface_the_camera_sees():
+    """cyclic.toml has no background: its sticks' volumes, extruded to infinity, would cover
+    35,438 pixel centres; clipped at the far plane, 2,106 (at 160 x 120)."""
+    scene = raster.load_scene(SCENE_DIR / "cyclic.toml")
+    geometry = prepare(scene)
+    fragments = hsr_methods.METHODS["zbuffer"].visible(scene, geometry)
+    method = ShadowVolumes(scene, geometry, fragments)
+    assert method.far == pytest.approx(geometry.depth.max(), rel=1e-5)
+    light = scene.lights[0]
+    volume = method.volume(0, light.samples(np.zeros((1, 3))), 0)
+    covered = int((volume.centres.x1 - volume.centres.x0).sum())
+    print(f"pixel centres covered by shadow polygons: {covered}")
+    assert 0 < covered < 5000

@@ -18,9 +18,11 @@ ray test from the eye to the light against the same triangles, so that an eye in
 counts right) plus, for each shadow polygon its pixel ray crosses between the eye and the
 point, the polygon's weight, +1 where the ray enters the volume (the eye on the polygon's
 outer side) and -1 where it leaves. The polygons are clipped to the camera's viewing
-pyramid (four planes through the eye, ``MARGIN`` pixels outside the image) in camera
-coordinates where a vertex at infinity is its direction, so they clip and project
-exactly; then fan-triangulated and scan-converted with the project's spans
+pyramid (four planes through the eye, ``MARGIN`` pixels outside the image) and to a far
+plane just beyond the farthest vertex the camera sees (a polygon counts only in front of a
+point, so what lies beyond every point is left out: the volumes of a scene with no
+background end behind it) in homogeneous camera coordinates, where a vertex at infinity is
+its direction (w = 0), so they clip and project exactly; then fan-triangulated and scan-converted with the project's spans
 (:mod:`raster.hsr.rasterize`), each fragment with the polygon's 1/z from its plane. A
 polygon counts for a point when it is nearer along the ray by more than ``DEPTH_TIE``
 (relative in 1/z): a polygon through the point, such as its own surface, leaves it on
@@ -61,6 +63,8 @@ from ..scene import absorbing
 MARGIN = 2.0
 #: A shadow polygon counts for a point when its 1/z exceeds the point's by this, relative.
 DEPTH_TIE = 1e-9
+#: Shadow polygons are clipped at the farthest camera z of the prepared triangles times 1 + this.
+FAR_MARGIN = 1e-6
 
 
 class ShadowVolumes:
@@ -76,6 +80,8 @@ class ShadowVolumes:
         self.scene, self.camera = scene, geometry.view
         self.casters = casters(scene)
         self.caps = cap_objects(scene, geometry.view, fragments)
+        #: beyond every surface the camera sees (FAR_MARGIN out): shadow polygons are clipped there
+        self.far = float(geometry.depth.max(initial=geometry.view.near)) * (1 + FAR_MARGIN)
         self._volumes = {}
         #: the absorbing objects, whose shadows pass k_t without e^{-a d} (module docstring)
         self.stats = {"shadow_volume_unabsorbed": int(np.count_nonzero(absorbing(scene)))}
@@ -279,23 +285,26 @@ def _dot3(v, n):
 
 
 def to_camera(corners, camera) -> np.ndarray:
-    """Homogeneous world corners (..., 4) to camera-space vectors (..., 3): points as
-    seen from the eye, directions rotated."""
+    """Homogeneous world corners (..., 4) to homogeneous camera-space corners (..., 4): points as
+    seen from the eye, directions rotated, w kept."""
     d = corners[..., :3] - corners[..., 3:] * camera.eye
-    return np.stack([_dot3(d, r) for r in camera.rotation], axis=-1)
+    return np.stack([_dot3(d, r) for r in camera.rotation] + [corners[..., 3]], axis=-1)
 
 
-def clip(groups, planes) -> list:
-    """Sutherland-Hodgman of convex polygons of camera-space vectors against planes
-    ``n . v >= 0`` through the eye: [(faces, corners (F, K, 3))] -> the same, by corner count.
+def clip(groups, planes, far=None) -> list:
+    """Sutherland-Hodgman of convex polygons of homogeneous camera-space corners (x, y, z, w)
+    against planes ``n . (x, y, z) >= 0`` through the eye and, with ``far``, the plane
+    ``z <= far`` (``far w - z >= 0``): [(faces, corners (F, K, 4))] -> the same, by corner count.
 
     A crossing is computed from the edge's inside end, so two polygons sharing an edge get
     the same new vertex; a clipped polygon has one slot more, repeated vertices filling it.
+    A crossing is a homogeneous corner up to a positive scale, which neither a plane's
+    side nor the projection sees.
     """
-    for n in planes:
+    for n in list(planes) + ([None] if far is not None else []):
         out = {}
         for faces, poly in groups:
-            f = _dot3(poly, n)
+            f = far * poly[..., 3] - poly[..., 2] if n is None else _dot3(poly, n)
             inside = f >= 0
             whole = inside.all(axis=1)
             cut = ~whole & inside.any(axis=1)
@@ -317,7 +326,7 @@ def _clip_polygons(poly, f, inside):
     with np.errstate(divide="ignore", invalid="ignore"):     # t is used where the edge crosses
         t = f_in / (f_in - f_out)
         crossing = p_in + t[..., None] * (p_out - p_in)
-    slots = np.stack([crossing, nxt], axis=2).reshape(n, 2 * k, 3)
+    slots = np.stack([crossing, nxt], axis=2).reshape(n, 2 * k, poly.shape[2])
     valid = np.stack([inside != in_nxt, in_nxt], axis=2).reshape(n, 2 * k)
     order = np.argsort(~valid, axis=1, kind="stable")
     pick = np.minimum(np.arange(k + 1), valid.sum(axis=1, keepdims=True) - 1)
@@ -372,7 +381,7 @@ class Volume:
         outward = np.sum(polys.normal * (cam.eye - polys.anchor), axis=1)
         self.contribution = polys.weight * np.sign(outward).astype(np.int64)
         self.plane = _inverse_depth_planes(polys.normal, polys.anchor, cam)
-        groups = clip([(faces, to_camera(c, cam)) for faces, c in polys.groups], view_planes(cam))
+        groups = clip([(faces, to_camera(c, cam)) for faces, c in polys.groups], view_planes(cam), method.far)
         tris, owner = [np.zeros((0, 3, 2))], [np.zeros(0, dtype=np.int64)]
         for faces, poly in groups:
             ok = np.all(poly[..., 2] > 0, axis=1) & (self.contribution[faces] != 0)
