@@ -312,8 +312,8 @@ class ShadowMap:
         windows' sizes, where a point's taps may leave its window (those are not blocked); None
         where every valid point's taps lie in it."""
         k = self.filter
-        count = np.zeros(len(first), dtype=np.int64)
-        biased = np.zeros(len(first), dtype=np.int64)
+        count = np.zeros(len(first), dtype=np.uint8)            # k * k <= 225 taps
+        biased = np.zeros(len(first), dtype=np.uint8)
         if not flat.size:
             return count, biased
         limit = depth - bias
