@@ -319,18 +319,23 @@ def _clip_polygons(poly, f, inside):
     n, k = inside.shape
     if n == 0:
         return poly
-    nxt, f_nxt, in_nxt = (np.roll(a, -1, axis=1) for a in (poly, f, inside))
+    nxt, f_nxt, in_nxt = (np.concatenate((a[:, 1:], a[:, :1]), axis=1) for a in (poly, f, inside))  # next corner
     first = inside[..., None]
     p_in, p_out = np.where(first, poly, nxt), np.where(first, nxt, poly)
     f_in, f_out = np.where(inside, f, f_nxt), np.where(inside, f_nxt, f)
     with np.errstate(divide="ignore", invalid="ignore"):     # t is used where the edge crosses
         t = f_in / (f_in - f_out)
         crossing = p_in + t[..., None] * (p_out - p_in)
-    slots = np.stack([crossing, nxt], axis=2).reshape(n, 2 * k, poly.shape[2])
-    valid = np.stack([inside != in_nxt, in_nxt], axis=2).reshape(n, 2 * k)
+    slots = np.empty((n, k, 2, poly.shape[2]))              # per edge: its crossing, then its end
+    slots[:, :, 0], slots[:, :, 1] = crossing, nxt
+    valid = np.empty((n, k, 2), dtype=bool)
+    np.not_equal(inside, in_nxt, out=valid[:, :, 0])
+    valid[:, :, 1] = in_nxt
+    valid = valid.reshape(n, 2 * k)
     order = np.argsort(~valid, axis=1, kind="stable")
     pick = np.minimum(np.arange(k + 1), valid.sum(axis=1, keepdims=True) - 1)
-    return np.take_along_axis(slots, np.take_along_axis(order, pick, axis=1)[..., None], axis=1)
+    rows = np.arange(n)[:, None]
+    return slots.reshape(n, 2 * k, poly.shape[2])[rows, order[rows, pick]]
 
 
 # ----------------------------------------------------------------------------- one light position
