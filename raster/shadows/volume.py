@@ -291,28 +291,40 @@ def to_camera(corners, camera) -> np.ndarray:
     return np.stack([_dot3(d, r) for r in camera.rotation] + [corners[..., 3]], axis=-1)
 
 
-def clip(groups, planes, far=None) -> list:
+def clip(groups, planes, far=None) -> tuple[np.ndarray, np.ndarray]:
     """Sutherland-Hodgman of convex polygons of homogeneous camera-space corners (x, y, z, w)
     against planes ``n . (x, y, z) >= 0`` through the eye and, with ``far``, the plane
-    ``z <= far`` (``far w - z >= 0``): [(faces, corners (F, K, 4))] -> the same, by corner count.
+    ``z <= far`` (``far w - z >= 0``): [(faces, corners (F, K, 4))] -> (faces, corners), one
+    array of them, every polygon padded to the most corners by repeating its last one.
 
     A crossing is computed from the edge's inside end, so two polygons sharing an edge get
     the same new vertex; a clipped polygon has one slot more, repeated vertices filling it.
     A crossing is a homogeneous corner up to a positive scale, which neither a plane's
-    side nor the projection sees.
+    side nor the projection sees; a repeated corner adds an edge of no length, which
+    neither crosses a plane nor covers a pixel.
     """
+    k = max(poly.shape[1] for _, poly in groups)
+    faces = np.concatenate([f for f, _ in groups])
+    poly = np.concatenate([_padded(poly, k) for _, poly in groups])
     for n in list(planes) + ([None] if far is not None else []):
-        out = {}
-        for faces, poly in groups:
-            f = far * poly[..., 3] - poly[..., 2] if n is None else _dot3(poly, n)
-            inside = f >= 0
-            whole = inside.all(axis=1)
-            cut = ~whole & inside.any(axis=1)
-            for keep, part in ((whole, poly[whole]), (cut, _clip_polygons(poly[cut], f[cut], inside[cut]))):
-                if len(part):
-                    out.setdefault(part.shape[1], []).append((faces[keep], part))
-        groups = [tuple(np.concatenate(c) for c in zip(*parts)) for parts in out.values()]
-    return groups
+        f = far * poly[..., 3] - poly[..., 2] if n is None else _dot3(poly, n)
+        inside = f >= 0
+        whole = inside.all(axis=1)
+        cut = ~whole & inside.any(axis=1)
+        if not cut.any():
+            faces, poly = faces[whole], poly[whole]
+            continue
+        clipped = _clip_polygons(poly[cut], f[cut], inside[cut])
+        faces = np.concatenate([faces[whole], faces[cut]])
+        poly = np.concatenate([_padded(poly[whole], clipped.shape[1]), clipped])
+    return faces, poly
+
+
+def _padded(poly, k):
+    """Polygons (F, K, ...) with their last corner repeated to ``k`` slots."""
+    if poly.shape[1] == k:
+        return poly
+    return np.concatenate([poly, np.repeat(poly[:, -1:], k - poly.shape[1], axis=1)], axis=1)
 
 
 def _clip_polygons(poly, f, inside):
@@ -386,15 +398,16 @@ class Volume:
         outward = np.sum(polys.normal * (cam.eye - polys.anchor), axis=1)
         self.contribution = polys.weight * np.sign(outward).astype(np.int64)
         self.plane = _inverse_depth_planes(polys.normal, polys.anchor, cam)
-        groups = clip([(faces, to_camera(c, cam)) for faces, c in polys.groups], view_planes(cam), method.far)
-        tris, owner = [np.zeros((0, 3, 2))], [np.zeros(0, dtype=np.int64)]
-        for faces, poly in groups:
-            ok = np.all(poly[..., 2] > 0, axis=1) & (self.contribution[faces] != 0)
-            xy = cam.camera_to_image(poly[ok])
-            for k in range(1, xy.shape[1] - 1):
-                tris.append(xy[:, [0, k, k + 1]])
-                owner.append(faces[ok])
-        self.triangles, self.face = np.concatenate(tris), np.concatenate(owner)
+        faces, poly = clip([(faces, to_camera(c, cam)) for faces, c in polys.groups], view_planes(cam), method.far)
+        ok = np.all(poly[..., 2] > 0, axis=1) & (self.contribution[faces] != 0)
+        xy = cam.camera_to_image(poly[ok])
+        fans = range(1, xy.shape[1] - 1)
+        tris = np.concatenate([np.zeros((0, 3, 2))] + [xy[:, [0, k, k + 1]] for k in fans])
+        face = np.concatenate([np.zeros(0, dtype=np.int64)] + [faces[ok]] * len(fans))
+        # fan triangles with a repeated corner (the polygons' padding) cover nothing: left out
+        a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
+        kept = ~((a == b).all(axis=1) | (b == c).all(axis=1) | (a == c).all(axis=1))
+        self.triangles, self.face = tris[kept], face[kept]
         self.centres = _Spans.by_row(*spans(self.triangles, self.width, self.height))
 
     @cached_property
