@@ -9,8 +9,10 @@ Each is a point: CPU seconds per frame (x) against its error to the truth (y), b
 log scales; the Pareto front (the points no other point beats in both) is drawn, and the
 raster's own front (its configurations only: what the planner chooses among), and the
 planner's own choice (:func:`raster.plan`, no target) is marked. Every number is measured in
-the run that draws the chart (:mod:`validation.sweep`); Mitsuba's tasks run first, so that
-the raster's frames are timed beside each other only.
+the run that draws the chart (:mod:`validation.sweep`). In the local pool Mitsuba's tasks
+run first, on every worker; then the raster's, one scene at a time (``RASTER_WORKERS``), a
+scene's configurations timed together in rounds, so that what they are compared with
+shares their conditions.
 
 The truth is Mitsuba's converged pixel-area average with the textbook plugins and every
 shadow ray honoured (:mod:`validation.truth`): the mean of two renders of
@@ -62,6 +64,10 @@ WIDTH = 160
 TOLERANCE = 0.1
 #: An error is resolved by the truth when it is at least this many times the two seeds' difference.
 RESOLVED = 5.0
+#: Processes timing the raster's configurations in the local pool: one, so that no other task
+#: shares the processor's caches and memory with a timed frame (beside a Mitsuba task a frame
+#: was measured up to 1.6 times slower, beside another frame about 1.15 times).
+RASTER_WORKERS = 1
 
 
 def chart_scene(scene: Scene, width: int = WIDTH) -> Scene:
@@ -114,7 +120,8 @@ def chart(scenes, out, *, width: int = WIDTH, truth_k: int = TRUTH_K, truth_m: i
 
     configs : ``configs(scene) -> [raster.plan.Config]``, the raster points (default
         :func:`raster.plan.candidates`; the planner's choice is always added).
-    workers : processes of the local pool (default: this machine's processors).
+    workers : processes of the local pool for Mitsuba's tasks (default: this machine's
+        processors); the raster's are timed in ``RASTER_WORKERS``.
     scheduler : the address of a Dask scheduler (or a ``distributed.Client``): run the
         sweep there instead of the local pool.
     Returns {"points", "truths", "skipped"}.
@@ -135,13 +142,14 @@ def chart(scenes, out, *, width: int = WIDTH, truth_k: int = TRUTH_K, truth_m: i
             raster_configs.append(planned[name])
         mitsuba_tasks += [Truth(name, scene, truth_k, truth_m, seed) for seed in SEEDS]
         mitsuba_tasks += [Ladder(name, scene, spp) for spp in ladder]
-        raster_tasks += [Raster(name, scene, c, repeats) for c in raster_configs]
-    # Mitsuba's tasks first: a raster frame is then timed beside other raster frames only.
+        raster_tasks.append(Raster(name, scene, tuple(raster_configs), repeats))
     tasks = mitsuba_tasks + raster_tasks
     if scheduler is not None:
         results = run_dask(tasks, scheduler, cache_directory, progress)
     else:
-        results = run_local(tasks, workers, cache_directory, progress)
+        # Mitsuba's tasks on every worker first; then the raster's, timed one scene at a time.
+        results = run_local(mitsuba_tasks, workers, cache_directory, progress) + \
+            run_local(raster_tasks, RASTER_WORKERS, cache_directory, progress)
     points, truths = _points(chosen, tasks, results, planned)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -168,20 +176,22 @@ def _points(chosen, tasks, results, planned) -> tuple[list, dict]:
         if isinstance(task, Truth):
             continue
         ref = truth[task.name]
-        point = {"scene": task.name}
-        if isinstance(task, Raster):
-            point.update(renderer="raster", options=task.config.as_dict(), label=task.config.label)
-        else:
-            point.update(renderer="mitsuba", options={"spp": task.spp}, label=f"mitsuba {task.spp} spp")
-        point.update(seconds=result["seconds"], wall_s=result["wall_s"],
-                     **image_error(result["rgb"], ref.rgb, ref.unshadowed, ref.object_id),
-                     peak_mib=result["peak_mib"], repeats=result["repeats"])
-        if isinstance(task, Raster):
-            point.update(predicted_s=predicted_seconds(scenes[task.name], task.config),
-                         planned=task.config == planned[task.name])
-        else:
-            point.update(predicted_s=None, planned=False)
-        points.append(point)
+        measured = zip(task.configs, result) if isinstance(task, Raster) else [(None, result)]
+        for config, one in measured:
+            point = {"scene": task.name}
+            if config is not None:
+                point.update(renderer="raster", options=config.as_dict(), label=config.label)
+            else:
+                point.update(renderer="mitsuba", options={"spp": task.spp}, label=f"mitsuba {task.spp} spp")
+            point.update(seconds=one["seconds"], wall_s=one["wall_s"],
+                         **image_error(one["rgb"], ref.rgb, ref.unshadowed, ref.object_id),
+                         peak_mib=one["peak_mib"], repeats=one["repeats"])
+            if config is not None:
+                point.update(predicted_s=predicted_seconds(scenes[task.name], config),
+                             planned=config == planned[task.name])
+            else:
+                point.update(predicted_s=None, planned=False)
+            points.append(point)
     order = {name: k for k, (name, _) in enumerate(chosen)}
     points.sort(key=lambda p: (order[p["scene"]], p["renderer"] == "mitsuba"))      # per scene, as rendered
     truths = {}

@@ -1,15 +1,15 @@
 """The chart's measurements as independent tasks, run where the work fits.
 
-A task is one measurement: a scene's truth for one seed (:class:`Truth`), one raster
-configuration timed (:class:`Raster`) or Mitsuba at one sample count timed
-(:class:`Ladder`). Each carries its scene (pickled) and returns the image with its times,
+A task is one measurement: a scene's truth for one seed (:class:`Truth`), a scene's raster
+configurations timed together (:class:`Raster`) or Mitsuba at one sample count timed
+(:class:`Ladder`). Each carries its scene (pickled) and returns the images with their times,
 so that any worker can run any task: :func:`run_local` in a pool of processes on this
 machine, :func:`run_dask` on an existing Dask cluster (``dask.distributed``, the
 ``dask`` extra) whose workers have this package installed; truths are cached in each
 worker's :class:`validation.ReferenceCache`.
 
 Times are the least CPU seconds (``time.process_time``) and, apart, the least wall
-seconds of the timed runs after a warm-up run; on a shared machine the CPU time of a
+seconds of the timed runs after a warm-up run (a scene's raster configurations in rounds); on a shared machine the CPU time of a
 single-threaded render is the steadier one. Mitsuba runs on one thread in these tasks
 (``drjit.set_thread_count(1)``), as the raster does. Peak memory (``tracemalloc``,
 NumPy's buffers) is taken over the warm-up run of a raster configuration; Dr.Jit's
@@ -59,22 +59,34 @@ class Truth:
 
 @dataclass(frozen=True)
 class Raster:
-    """``config`` rendered on ``scene``: its image (float32), times and peak memory."""
+    """Every configuration of ``configs`` rendered on ``scene``: per configuration its image
+    (float32), times and peak memory. The configurations are timed in rounds, each round
+    rendering every one of them still due once, so that a change of load on a shared
+    machine falls on all of a scene's configurations alike: their times are compared
+    with each other (the chart's front)."""
 
     name: str
     scene: Scene
-    config: Config
+    configs: tuple[Config, ...]
     repeats: int = REPEATS
 
     def __call__(self, cache_directory=None):
-        image, peak, first = _traced(lambda: self.config.render(self.scene))
-        repeats = 1 if first >= LONG_SECONDS else min(max(self.repeats, math.ceil(TIMED_SECONDS / first)), MAX_REPEATS)
-        cpu, wall = np.inf, np.inf
-        for _ in range(repeats):
-            c0, w0 = time.process_time(), time.perf_counter()
-            self.config.render(self.scene)
-            cpu, wall = min(cpu, time.process_time() - c0), min(wall, time.perf_counter() - w0)
-        return {"rgb": image.rgb, "seconds": cpu, "wall_s": wall, "peak_mib": peak / 2 ** 20, "repeats": repeats}
+        images, peaks, runs = [], [], []
+        for config in self.configs:
+            image, peak, first = _traced(lambda: config.render(self.scene))
+            images.append(image.rgb)
+            peaks.append(peak)
+            runs.append(1 if first >= LONG_SECONDS else
+                        min(max(self.repeats, math.ceil(TIMED_SECONDS / first)), MAX_REPEATS))
+        cpu, wall = [np.inf] * len(runs), [np.inf] * len(runs)
+        for round_ in range(max(runs, default=0)):
+            for k, config in enumerate(self.configs):
+                if round_ < runs[k]:
+                    c0, w0 = time.process_time(), time.perf_counter()
+                    config.render(self.scene)
+                    cpu[k], wall[k] = min(cpu[k], time.process_time() - c0), min(wall[k], time.perf_counter() - w0)
+        return [{"rgb": images[k], "seconds": cpu[k], "wall_s": wall[k], "peak_mib": peaks[k] / 2 ** 20,
+                 "repeats": runs[k]} for k in range(len(runs))]
 
 
 @dataclass(frozen=True)
