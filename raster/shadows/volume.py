@@ -22,13 +22,14 @@ pyramid (four planes through the eye, ``MARGIN`` pixels outside the image) and t
 plane just beyond the farthest vertex the camera sees (a polygon counts only in front of a
 point, so what lies beyond every point is left out: the volumes of a scene with no
 background end behind it) in homogeneous camera coordinates, where a vertex at infinity is
-its direction (w = 0), so they clip and project exactly; then fan-triangulated and scan-converted with the project's spans
-(:mod:`raster.hsr.rasterize`), each fragment with the polygon's 1/z from its plane. A
-polygon counts for a point when it is nearer along the ray by more than ``DEPTH_TIE``
-(relative in 1/z): a polygon through the point, such as its own surface, leaves it on
-the lit side, as a shadow ray offset off the surface finds. Points at pixel centres take
-the fragments of their pixel; other points (the A-buffer's shading points) test the
-polygons that meet their pixel, with the same fill rule at the point itself.
+its direction (w = 0), so they clip and project exactly; then fan-triangulated and
+scan-converted with the project's spans (:mod:`raster.hsr.rasterize`), each fragment with
+the polygon's 1/z from its plane. A polygon counts for a point when it is nearer along
+the ray by more than ``DEPTH_TIE`` (relative in 1/z): a polygon through the point, such
+as its own surface, leaves it on the lit side, as a shadow ray offset off the surface
+finds. Points at pixel centres take the fragments of their pixel; other points (the
+A-buffer's shading points) test the polygons that meet their pixel, with the same fill
+rule at the point itself.
 
 Caps: a pixel ray crosses a light-facing polygon before its visible point only where
 that polygon is hidden or seen through: always possible for the A-buffer's fragments,
