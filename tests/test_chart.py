@@ -125,12 +125,12 @@ def _by_options(points, name):
 
 
 @pytest.mark.slow
-def test_the_planners_choice_is_on_the_measured_front_of_every_scene_but_at_most_one(shipped):
-    """The exact plan within 10 % of the raster's own front. At most one scene may miss: on
-    cyclic.toml aliasing along the thin sticks outweighs their shadows, and the A-buffer
-    without shadows (5.4 ms, error 0.034) costs about what the exact Z-buffer with volumes
-    does (4.6 ms, 0.11), so the exact plan falls just off the front in some runs (2 of 5
-    since the sweep times the raster beside raster frames only; printed)."""
+def test_the_planners_choice_is_on_the_measured_front_of_every_scene(shipped):
+    """The exact plan within 10 % of the raster's own front on every scene: 20 of 20 in five
+    sweeps in a row since a scene's configurations are timed together in one process
+    (before, timed beside Mitsuba's renders and other frames, `area`'s exact plan measured
+    67 to 104 ms, 59 ms alone, and fell off in three sweeps of five; `cyclic`'s, where
+    aliasing along the thin sticks outweighs their shadows, in some runs)."""
     scenes, result = shipped
     off = []
     for name in result["truths"]:
@@ -143,7 +143,7 @@ def test_the_planners_choice_is_on_the_measured_front_of_every_scene_but_at_most
         if not near_front(points, chosen):
             off.append(name)
     print("exact plans off the raster's front:", off)
-    assert len(off) <= 1, off
+    assert not off, off
 
 
 @pytest.mark.slow
@@ -165,7 +165,7 @@ def test_error_targets_are_met_by_the_measured_error_and_lie_on_the_front(shippe
             if not near_front(raster_points(points), point):
                 off_front.append((name, target, point["label"]))
     print(f"off the raster's front (beyond 10 %): {len(off_front)} of {cases}: {off_front}")
-    assert len(off_front) <= cases // 20       # 0 of 80 in four sweeps, 1 in a fifth
+    assert not off_front                       # 0 of 80 in five sweeps in a row
 
 
 @pytest.mark.slow
