@@ -10,8 +10,9 @@ worker's :class:`validation.ReferenceCache`.
 
 Times are the least CPU seconds (``time.process_time``) and, apart, the least wall
 seconds of the timed runs after a warm-up run (a scene's raster configurations in
-rounds); on a shared machine the CPU time of a single-threaded render is the steadier one. Mitsuba runs on one thread in these tasks
-(``drjit.set_thread_count(1)``), as the raster does. Peak memory (``tracemalloc``,
+rounds); on a shared machine the CPU time of a single-threaded render is the steadier one.
+Mitsuba runs on one thread in these tasks (``drjit.set_thread_count(1)``), as the raster
+does. Peak memory (``tracemalloc``,
 NumPy's buffers) is taken over the warm-up run of a raster configuration; Dr.Jit's
 memory is not traced, so Mitsuba's is None.
 """

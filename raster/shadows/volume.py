@@ -272,17 +272,23 @@ def shadow_polygons(cast: Casters, g, corner, position, at_infinity, edges, caps
     return ShadowPolygons(groups, normal, anchor, weight, cls, source)
 
 
-def view_planes(camera, margin=MARGIN) -> np.ndarray:
-    """(4, 3) the viewing pyramid's side planes ``n . v >= 0`` on camera-space vectors,
-    ``margin`` pixels outside the image."""
+def view_planes(camera, far, margin=MARGIN) -> np.ndarray:
+    """(5, 4) planes ``p . (x, y, z, w) >= 0`` on homogeneous camera-space corners: the viewing
+    pyramid's four sides through the eye, ``margin`` pixels outside the image, and the far
+    plane ``z <= far``."""
     w, h, f = camera.width, camera.height, camera.focal
-    return np.array([[f, 0, 0.5 * w + margin], [-f, 0, 0.5 * w + margin],
-                     [0, f, 0.5 * h + margin], [0, -f, 0.5 * h + margin]])
+    return np.array([[f, 0, 0.5 * w + margin, 0], [-f, 0, 0.5 * w + margin, 0],
+                     [0, f, 0.5 * h + margin, 0], [0, -f, 0.5 * h + margin, 0], [0, 0, -1, far]])
 
 
 def _dot3(v, n):
     """v (..., 3) . n (3,), elementwise (the same bits for the same v wherever it occurs)."""
     return v[..., 0] * n[0] + v[..., 1] * n[1] + v[..., 2] * n[2]
+
+
+def _dot4(v, p):
+    """v (..., 4) . p (4,), elementwise, as :func:`_dot3` plus the w term."""
+    return _dot3(v, p) + v[..., 3] * p[3]
 
 
 def to_camera(corners, camera) -> np.ndarray:
@@ -292,11 +298,11 @@ def to_camera(corners, camera) -> np.ndarray:
     return np.stack([_dot3(d, r) for r in camera.rotation] + [corners[..., 3]], axis=-1)
 
 
-def clip(groups, planes, far=None) -> tuple[np.ndarray, np.ndarray]:
+def clip(groups, planes) -> tuple[np.ndarray, np.ndarray]:
     """Sutherland-Hodgman of convex polygons of homogeneous camera-space corners (x, y, z, w)
-    against planes ``n . (x, y, z) >= 0`` through the eye and, with ``far``, the plane
-    ``z <= far`` (``far w - z >= 0``): [(faces, corners (F, K, 4))] -> (faces, corners), one
-    array of them, every polygon padded to the most corners by repeating its last one.
+    against planes ``p . (x, y, z, w) >= 0`` (:func:`view_planes`): [(faces, corners (F, K,
+    4))] -> (faces, corners), one array of them, every polygon padded to the most corners by
+    repeating its last one.
 
     A crossing is computed from the edge's inside end, so two polygons sharing an edge get
     the same new vertex; a clipped polygon has one slot more, repeated vertices filling it.
@@ -307,8 +313,8 @@ def clip(groups, planes, far=None) -> tuple[np.ndarray, np.ndarray]:
     k = max(poly.shape[1] for _, poly in groups)
     faces = np.concatenate([f for f, _ in groups])
     poly = np.concatenate([_padded(poly, k) for _, poly in groups])
-    for n in list(planes) + ([None] if far is not None else []):
-        f = far * poly[..., 3] - poly[..., 2] if n is None else _dot3(poly, n)
+    for plane in planes:
+        f = _dot4(poly, plane)
         inside = f >= 0
         whole = inside.all(axis=1)
         cut = ~whole & inside.any(axis=1)
@@ -399,7 +405,7 @@ class Volume:
         outward = np.sum(polys.normal * (cam.eye - polys.anchor), axis=1)
         self.contribution = polys.weight * np.sign(outward).astype(np.int64)
         self.plane = _inverse_depth_planes(polys.normal, polys.anchor, cam)
-        faces, poly = clip([(faces, to_camera(c, cam)) for faces, c in polys.groups], view_planes(cam), method.far)
+        faces, poly = clip([(faces, to_camera(c, cam)) for faces, c in polys.groups], view_planes(cam, method.far))
         ok = np.all(poly[..., 2] > 0, axis=1) & (self.contribution[faces] != 0)
         xy = cam.camera_to_image(poly[ok])
         fans = range(1, xy.shape[1] - 1)
