@@ -26,6 +26,17 @@ def test_key_follows_the_scene_and_the_settings():
     assert cache_key(a, settings(plugins="physical")) != cache_key(a, settings())
 
 
+def test_key_does_not_follow_numpys_print_options():
+    """colour-science switches NumPy to its 1.13 printing on import, which prints a light's
+    np.float64 position as 0.59999999999999998 instead of np.float64(0.6): the key must not
+    change with it (a process that had imported colour missed every cached reference)."""
+    scene = _scene()
+    scene = scene.replace(lights=[raster.PointLight((0.6, 2.2, 0.0), (3, 3, 3))])
+    key = cache_key(scene, settings())
+    with np.printoptions(legacy="1.13"):
+        assert cache_key(scene, settings()) == key
+
+
 def test_cache_stores_reads_back_and_rebuilds_on_change(tmp_path):
     cache = ReferenceCache(tmp_path)
     first = cache.get(_scene())

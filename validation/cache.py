@@ -49,7 +49,8 @@ def scene_digest(scene: Scene) -> str:
                 h.update(str((v.dtype.str, v.shape)).encode())
                 h.update(np.ascontiguousarray(v).tobytes())
             else:
-                h.update(repr(v).encode())
+                with np.printoptions(legacy=False):     # colour-science sets 1.13's repr on import
+                    h.update(repr(v).encode())
             h.update(b"|")
 
     cam = scene.camera
