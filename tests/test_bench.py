@@ -166,7 +166,9 @@ def test_the_tiled_path_rejects_tiles_and_stays_exact(seed):
     assert np.array_equal(ids[~close], expected[~close])
 
 
-def test_equal_depth_goes_to_the_lowest_triangle_index_on_both_paths():
+@pytest.mark.parametrize("tiled_pixels", [0, 1 << 40])
+def test_equal_depth_goes_to_the_lowest_triangle_index_on_both_paths(tiled_pixels, monkeypatch):
+    monkeypatch.setattr(zbuffer, "TILED_PIXELS", tiled_pixels)      # 0: large triangles tiled; 2^40: none
     width, height = 120, 100
     rng = np.random.default_rng(9)
     small = rng.uniform(10, 30, (1, 3, 2))
@@ -178,6 +180,24 @@ def test_equal_depth_goes_to_the_lowest_triangle_index_on_both_paths():
     # Reversed order: still the lowest index of each identical pair.
     ids = zbuffer.resolve(xy[::-1].copy(), depth[::-1].copy(), width, height)
     assert set(np.unique(ids)) == {-1, 0, 1}
+    _, stats = zbuffer.visible_triangles(SimpleNamespace(camera=SimpleNamespace(size=(width, height))),
+                                         SimpleNamespace(xy=xy, depth=depth))
+    assert stats["large_triangles"] == (2 if tiled_pixels == 0 else 0)
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_large_triangles_over_few_pixels_take_the_small_path_with_the_same_keys(seed, monkeypatch):
+    width, height = 96, 80
+    xy, depth = random_scene(seed, 12, width, height, large=1.0, tilt=0.5)
+    keys = {}
+    for tiled_pixels in (0, 1 << 40):
+        monkeypatch.setattr(zbuffer, "TILED_PIXELS", tiled_pixels)
+        buffer = zbuffer.depth_keys(xy, depth, width, height)
+        keys[tiled_pixels] = buffer.keys.copy()
+        assert (buffer.stats["large_triangles"] > 0) == (tiled_pixels == 0)
+    assert np.array_equal(keys[0], keys[1 << 40])
+    monkeypatch.setattr(zbuffer, "TILED_PIXELS", 1 << 17)                     # the default: these are few pixels
+    assert zbuffer.depth_keys(xy, depth, width, height).stats["large_triangles"] == 0
 
 
 def test_resolve_rejects_malformed_input():

@@ -11,7 +11,8 @@ constant step ``a`` per pixel along the scan line, ``(w(x0) - a x0) + a x``.
 
 Two paths, one arithmetic (the same spans, depths and keys, so the same result):
 
-- large triangles (``LARGE_ROWS`` rows or more) first, front to back (by nearest
+- large triangles (``LARGE_ROWS`` rows or more, where their bounding boxes hold
+  ``TILED_PIXELS`` pixels or more in all) first, front to back (by nearest
   vertex) in batches, tile by tile (``TILE_ROWS`` x ``TILE_COLUMNS`` pixels), with a
   coarse depth per tile, the farthest key it holds: a (triangle, tile) pair whose plane
   cannot come in front of that anywhere on the tile is skipped, the others are evaluated
@@ -40,6 +41,9 @@ from .registry import Method
 #: Triangles with at least this many rows (in the image) take the tiled path with early
 #: rejection.
 LARGE_ROWS = 64
+#: Large triangles whose bounding boxes (within the image) hold fewer pixels than this in
+#: all take the small path instead: there the tiled path's set-up costs more than it saves.
+TILED_PIXELS = 1 << 17
 #: Tile size in pixels of the tiled path and of its coarse depth.
 TILE_ROWS, TILE_COLUMNS = 16, 32
 #: Spans (triangles x rows) per chunk of small triangles (keeps the temporaries in cache).
@@ -184,12 +188,20 @@ def draw(buffer: KeyBuffer, xy, depth) -> None:
     first, last = row_range(xy, buffer.height)
     rows = last - first
     large = rows >= LARGE_ROWS
+    if large.any() and _box_pixels(xy[large], rows[large], buffer.width) < TILED_PIXELS:
+        large[:] = False
     if large.any():
         buffer.stats["large_triangles"] += int(large.sum())
         _draw_large(buffer, xy, depth, np.flatnonzero(large), layout)
     small = np.flatnonzero(~large & (rows > 0))
     buffer.stats["small_triangles"] += len(small)
     _draw_small(buffer, xy, depth, small, rows[small], layout)
+
+
+def _box_pixels(xy, rows, width) -> int:
+    """The pixels of the bounding boxes of triangles ``xy`` (T, 3, 2) with ``rows`` rows in the image."""
+    x = xy[..., 0]
+    return int(((np.clip(x.max(axis=1), 0, width) - np.clip(x.min(axis=1), 0, width)) * rows).sum())
 
 
 def _draw_small(buffer, xy, depth, small, rows, layout):
