@@ -71,10 +71,17 @@ def triangle(key, key_layout, out=None) -> np.ndarray:
 def depth_in_place(key, key_layout) -> np.ndarray:
     """Decode keys (uint64, overwritten) to camera z (float64 view); the :func:`empty` key
     gives inf."""
+    return depth(key, key_layout, out=key.view(np.float64))
+
+
+def depth(key, key_layout, out) -> np.ndarray:
+    """Decode keys (uint64) to camera z into ``out`` (float64, the keys' shape; may be the keys
+    themselves viewed as float64), as :func:`depth_in_place`."""
     index_bits, shift = key_layout
-    key >>= np.uint64(index_bits)
-    key <<= shift
-    return key.view(np.float64)
+    bits = out.view(np.uint64)
+    np.right_shift(key, np.uint64(index_bits), out=bits)
+    bits <<= shift
+    return out
 
 
 def span_base(planes, row, x0):

@@ -166,10 +166,11 @@ class KeyBuffer:
         triangle = triangle.reshape(keys.shape)
         return (triangle, keys.view(np.float64)) if depth else triangle
 
-    def depths(self) -> np.ndarray:
+    def depths(self, out=None) -> np.ndarray:
         """(H, W) float64 camera z of the keys (rounded down as in :func:`resolve_depth`), inf
-        where nothing was drawn; the keys are kept."""
-        return depthkey.depth_in_place(np.array(self.keys[:self.height, :self.width]), self.layout)
+        where nothing was drawn, into ``out`` if given; the keys are kept."""
+        out = np.empty((self.height, self.width)) if out is None else out
+        return depthkey.depth(self.keys[:self.height, :self.width], self.layout, out)
 
     def covered(self) -> tuple[np.ndarray, np.ndarray]:
         """The pixels (row * width + column, ascending) where a fragment was kept, and their

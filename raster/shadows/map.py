@@ -480,9 +480,7 @@ class _View:
             counts = np.bincount(index[valid], minlength=len(self.maps))
             asked = [m for m in pending if counts[m]]
         for m in asked:
-            self.maps[m].drawn()
-            offset = self.table[0, m]
-            self.flat[offset:offset + self.maps[m].depth.size] = self.maps[m].depth.ravel()
+            self.maps[m].drawn(self._place_of(m))
 
     def _inside(self, index, x0, y0):
         """The window (offset, width, height) of each point's map (arrays, or scalars with one
@@ -518,13 +516,21 @@ class _View:
         self.flat = np.empty(sum(sizes))
         for m, depth_map in enumerate(self.maps):
             if depth_map.depth is not None:
-                self.flat[self.table[0, m]:self.table[0, m] + sizes[m]] = depth_map.depth.ravel()
+                place = self._place_of(m)
+                place[...] = depth_map.depth
+                depth_map.depth = place
+
+    def _place_of(self, m) -> np.ndarray:
+        """Map ``m``'s window's place in ``flat``, (height, width)."""
+        offset, _, _, width, height = (int(c) for c in self.table[:, m])
+        return self.flat[offset:offset + width * height].reshape(height, width)
 
 
 class _Map:
     """One depth map of ``size`` (width, height) texels, of which the ``window`` (x0, y0, x1,
     y1; x1 and y1 excluded) is drawn when a point is first looked up in it: ``depth``
-    (window height, width) float64, inf where no surface is; None until drawn."""
+    (window height, width) float64, inf where no surface is (its view's place for it); None
+    until drawn."""
 
     def __init__(self, owner, size):
         self.owner, self.size = owner, size
@@ -540,22 +546,23 @@ class _Map:
         if self.depth is not None:
             self.depth = self._draw_within_budget()
 
-    def drawn(self) -> bool:
-        """Draw the window if it is not yet; whether it was drawn now."""
+    def drawn(self, out=None) -> bool:
+        """Draw the window (into ``out``, its place, if given) if it is not yet; whether it was
+        drawn now."""
         if self.depth is not None or self.window is None:
             return False
-        self.depth = self._draw_within_budget()
+        self.depth = self._draw_within_budget(out)
         return True
 
-    def _draw_within_budget(self):
-        """``draw()``, refused first if the maps kept so far and this window's drawing would
-        need more than the render's memory budget."""
+    def _draw_within_budget(self, out=None):
+        """``draw(out)`` (a new array if None), refused first if the maps kept so far and this
+        window's drawing would need more than the render's memory budget."""
         x0, y0, x1, y1 = self.window
         kept = sum(m.depth.size for m in self.owner._maps if m.depth is not None and m is not self)
         budget.check({f"{kept:,} texels kept": kept * KEPT_TEXEL,
                       f"a {x1 - x0} x {y1 - y0} window": (x1 - x0) * (y1 - y0) * TEXEL},
                      self.owner.memory_budget, f"shadow maps (map_resolution={self.owner.resolution})")
-        depth = self.draw()
+        depth = self.draw(np.empty((y1 - y0, x1 - x0)) if out is None else out)
         self.texels = depth.size
         return depth
 
@@ -569,7 +576,7 @@ class _Perspective(_Map):
         super().__init__(owner, camera.size)
         self.camera, self.objects = camera, objects
 
-    def draw(self):
+    def draw(self, out):
         cam, (x0, y0, x1, y1) = self.camera, self.window
         geometry = prepare(self.owner.scene, cam, objects=self.objects & self._reaching())
         x, y = geometry.xy[..., 0], geometry.xy[..., 1]
@@ -579,7 +586,7 @@ class _Perspective(_Map):
                (np.maximum(np.maximum(y[:, 0], y[:, 1]), y[:, 2]) > y0) & \
                (np.minimum(np.minimum(y[:, 0], y[:, 1]), y[:, 2]) < y1)
         xy = geometry.xy[near] - (x0, y0)
-        return depth_keys(xy, geometry.depth[near], x1 - x0, y1 - y0).depths()
+        return depth_keys(xy, geometry.depth[near], x1 - x0, y1 - y0).depths(out)
 
     def _reaching(self) -> np.ndarray:
         """(O,) bool: False for the objects whose bounding sphere lies wholly beyond the near
@@ -706,17 +713,19 @@ class _Orthographic(_Map):
         super().__init__(owner, (int(width), int(height)))
         self.far = float((owner.scene.triangles.world.reshape(-1, 3) @ self.frame[2]).max()) + owner.diagonal
 
-    def draw(self):
-        """The whole map (its window is all of it): ``d = D - 1/z'`` from the Z-buffer's depths z'."""
+    def draw(self, out):
+        """The whole map (its window is all of it, into ``out``): ``d = D - 1/z'`` from the
+        Z-buffer's depths z'."""
         tri = self.owner.scene.triangles
         v_dot_n = tri.cross @ self.frame[2]
         keep = np.any(tri.cross != 0, axis=1) & (v_dot_n != 0) & ((v_dot_n < 0) | tri.two_sided)
         keep &= self.objects[tri.object]
         c = apply(self.frame, tri.world[keep])
         xy = (c[..., :2] - self.low) * self.scale + self.owner.margin
-        z = depth_keys(xy, 1.0 / (self.far - c[..., 2]), *self.size).depths()
+        z = depth_keys(xy, 1.0 / (self.far - c[..., 2]), *self.size).depths(out)
         with np.errstate(divide="ignore"):
-            return np.where(np.isinf(z), np.inf, self.far - 1.0 / z)
+            np.copyto(z, np.where(np.isinf(z), np.inf, self.far - 1.0 / z))
+        return z
 
     def project(self, points):
         c = apply(self.frame, points)
