@@ -18,7 +18,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .arrays import bounding_sphere
+from .arrays import apply, bounding_sphere, planar
 from .camera import Camera
 from .scene import Scene
 
@@ -72,6 +72,11 @@ class SourceTriangles:
         """The length of the diagonal of the triangles' bounding box (world units)."""
         vertices = self.world.reshape(-1, 3)
         return float(np.linalg.norm([np.ptp(vertices[:, k]) for k in range(3)]))
+
+    @cached_property
+    def world_components(self) -> np.ndarray:
+        """``world`` with each coordinate stored apart, (3, G, 3): what a camera's view gathers."""
+        return np.ascontiguousarray(self.world.transpose(2, 0, 1))
 
     @cached_property
     def facing(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -273,7 +278,10 @@ def prepare(scene: Scene, camera: Camera | None = None, cull_backfaces: bool = T
     culled = int(np.count_nonzero(backfacing & ~tri.two_sided)) if cull_backfaces else 0
 
     source = np.nonzero(keep)[0]
-    camera_pts = cam.to_camera(tri.world[source])
+    offset = planar((len(source), 3), np.float64)            # the vertices from the eye, each coordinate apart
+    for k in range(3):
+        np.subtract(np.take(tri.world_components[k], source, axis=0), cam.eye[k], out=offset[..., k])
+    camera_pts = apply(cam.rotation, offset)                   # as cam.to_camera, bit for bit
     source, camera_pts, bary, clipped = clip_near(source, camera_pts, cam.clip_distance(camera_pts))
     return Geometry(triangles=tri, view=cam, backfacing=backfacing, source=source, camera=camera_pts,
                     xy=cam.camera_to_image(camera_pts), bary=bary, culled=culled, clipped=clipped)
@@ -283,15 +291,16 @@ def clip_near(source, pts, near):
     """Clip camera-space triangles (T, 3, 3) against the plane z = near.
 
     Returns the surviving ``source`` ids, their vertices, the barycentrics of every vertex
-    in its source triangle, and how many triangles were cut. The intersection on an edge
+    in its source triangle (a read-only view of the identity where none is cut), and how
+    many triangles were cut. The intersection on an edge
     is always computed from its inside end towards its outside end, so two triangles that
     share a clipped edge get bit-identical new vertices (no crack along the cut).
     """
+    if not len(pts) or pts[..., 2].min() >= near:       # nothing to clip: every vertex its source's own
+        return source, pts, np.broadcast_to(np.eye(3), pts.shape), 0
     eye3 = np.broadcast_to(np.eye(3), pts.shape).copy()
     inside = pts[..., 2] >= near
     n_in = inside.sum(axis=1)
-    if n_in.size == 0 or n_in.min() == 3:
-        return source, pts, eye3, 0
     whole = n_in == 3
     out_src, out_pts, out_bary = [source[whole]], [pts[whole]], [eye3[whole]]
 
