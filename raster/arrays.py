@@ -30,6 +30,12 @@ def radix_sort(order, values) -> np.ndarray:
             return order
 
 
+def clipped_extent(c, size):
+    """Per triangle the length of its extent along one image axis within [0, size]: ``c`` (T, 3)
+    its vertices' coordinates on that axis."""
+    return np.clip(c.max(axis=1), 0, size) - np.clip(c.min(axis=1), 0, size)
+
+
 def take_columns(table, index) -> np.ndarray:
     """``table[:, index]`` for a table (k, N) whose rows are contiguous: one 1-D take per row
     (much faster than a gather of rows or of a strided axis). ``index`` must be in range and

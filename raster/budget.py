@@ -17,6 +17,7 @@ import re
 import numpy as np
 
 from . import composite
+from .arrays import clipped_extent
 from .errors import SceneError
 
 #: The default budget: sized for a machine of 24 GiB shared by two processes.
@@ -125,8 +126,7 @@ def fragments(scene, geometry) -> tuple[int, int]:
     the box's (only the outline's part for an opaque one)."""
     width, height = scene.camera.size
     x, y = geometry.xy[..., 0], geometry.xy[..., 1]
-    w = np.clip(x.max(axis=1), 0, width) - np.clip(x.min(axis=1), 0, width)
-    h = np.clip(y.max(axis=1), 0, height) - np.clip(y.min(axis=1), 0, height)
+    w, h = clipped_extent(x, width), clipped_extent(y, height)
     area = 0.5 * np.abs((x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0]))
     inside, outline = np.minimum(area, w * h), w + h + 1
     transparent = scene.materials["kt"][geometry.object[geometry.source]] > 0

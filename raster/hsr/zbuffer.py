@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..arrays import expand
+from ..arrays import clipped_extent, expand
 from ..errors import SceneError
 from ..fragments import Fragments
 from . import depthkey
@@ -201,8 +201,7 @@ def draw(buffer: KeyBuffer, xy, depth) -> None:
 
 def _box_pixels(xy, rows, width) -> int:
     """The pixels of the bounding boxes of triangles ``xy`` (T, 3, 2) with ``rows`` rows in the image."""
-    x = xy[..., 0]
-    return int(((np.clip(x.max(axis=1), 0, width) - np.clip(x.min(axis=1), 0, width)) * rows).sum())
+    return int((clipped_extent(xy[..., 0], width) * rows).sum())
 
 
 def _draw_small(buffer, xy, depth, small, rows, layout):
