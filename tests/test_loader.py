@@ -386,6 +386,18 @@ DEGENERATE = [
 ]
 
 
+@pytest.mark.parametrize("shadows", ["map", "volume"])
+@pytest.mark.parametrize("scale", [1e30, 1e-30])
+def test_shadows_of_the_scene_scaled_to_huge_or_tiny_lengths_are_its_shadows_at_unit_scale(tmp_path, scale, shadows):
+    # At 1e30 a cube face's target one unit from the light vanished in the rounding of its
+    # position: every shadow map refused the scene ("camera target: must differ from camera eye").
+    unit = raster.load_scene(write(tmp_path, _scaled(1.0), "unit.toml"))
+    scaled = raster.load_scene(write(tmp_path, _scaled(scale), "scaled.toml"))
+    expected = np.asarray(raster.render(unit, shadows=shadows).shadow)
+    assert 0.02 < np.mean(expected > 0) < 0.5                      # the ball's shadow, and light around it
+    assert np.array_equal(np.asarray(raster.render(scaled, shadows=shadows).shadow), expected)
+
+
 @pytest.mark.parametrize("hsr", ["zbuffer", "scanline", "warnock", "abuffer"])
 @pytest.mark.parametrize("name, text", DEGENERATE, ids=[d[0] for d in DEGENERATE])
 def test_every_degenerate_but_valid_scene_writes_finite_values_in_every_channel(tmp_path, capsys, name, text, hsr):

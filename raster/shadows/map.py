@@ -659,7 +659,10 @@ class _Cube(_View):
 
     def __init__(self, owner, origin, objects):
         self.origin = origin
-        faces = [_Perspective(owner, owner._camera(origin, np.array(axis, float), up, 90.0), objects)
+        # each face's target a power of two at least the origin's size along its axis: a unit
+        # step would vanish in the origin's rounding far from zero (the face looks exactly along it)
+        reach = np.exp2(np.ceil(np.log2(max(1.0, float(np.abs(origin).max())))))
+        faces = [_Perspective(owner, owner._camera(origin, reach * np.array(axis, float), up, 90.0), objects)
                  for axis, up in CUBE]
         rotation = np.array([f.camera.rotation for f in faces])                  # (6, 3, 3)
         assert np.array_equal(np.abs(rotation).sum(axis=2), np.ones((6, 3)))      # one +-1 per row
