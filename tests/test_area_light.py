@@ -87,6 +87,27 @@ def test_points_in_the_lamps_plane_get_nothing_even_at_a_sample():
         assert img.object_id[2, 2] == 0 and np.array_equal(img.rgb[2, 2], [3, 3, 3]) and np.isfinite(img.rgb).all()
 
 
+@pytest.mark.parametrize("size", [1e30, 1e-30])
+def test_a_lamp_scaled_to_huge_or_tiny_lengths_lights_its_scaled_points_as_at_unit_scale(size):
+    # cos theta / d^2 (A / N) is a pure number: at 1e30 A / d^3 overflowed float32 and the
+    # image was NaN, at 1e-30 it underflowed to 0 / 0.
+    points = np.array([[0.0, 0.0, 0.0], [0.7, 0.2, -0.3], [2.0, 0.9, 0.1]], dtype=np.float32)
+    unit = raster.AreaLight(LAMP, samples=3).samples(points)
+    with np.errstate(all="raise"):
+        scaled = raster.AreaLight(np.array(LAMP) * size, samples=3).samples(points * np.float32(size))
+    print("scaled lamp's sample scale, relative to the unit lamp's:", relative_error(scaled.scale, unit.scale).max())
+    assert np.allclose(scaled.scale, unit.scale, rtol=2e-6, atol=0)
+    floor = raster.Object("floor", raster.mesh.polygon(np.array([[-2, 0, 2], [2, 0, 2], [2, 0, -2], [-2, 0, -2]])))
+    camera = raster.Camera(eye=(0, 3, 4), target=(0, 0, 0), fov=50, size=(20, 15))
+    images = [raster.render(raster.Scene(raster.Camera(eye=np.multiply(camera.eye, k), target=(0, 0, 0), fov=50,
+                                                       size=(20, 15), near=0.01 * k),
+                                         [raster.Object("floor", raster.mesh.polygon(floor.mesh.vertices * k))],
+                                         [raster.AreaLight(np.array(LAMP) * k, samples=2)]), shadows="volume").rgb
+              for k in (1.0, size)]
+    assert np.isfinite(images[1]).all() and images[0].max() > 0
+    assert np.allclose(images[1], images[0], rtol=1e-5, atol=0)
+
+
 def test_n_sample_estimate_converges_to_lamberts_formula():
     x = np.array([[0.3, 0.0, -0.2], [1.2, 0.0, 0.4]])
     exact = lambert_irradiance(LAMP, (1.0, 1.0, 1.0), x, np.array([0.0, 1.0, 0.0]))

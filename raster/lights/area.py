@@ -70,9 +70,14 @@ class AreaLight(Light):
         # Every p_j lies in the light's plane, so cos theta_j / d_j^2 = h / d_j^3 with h the
         # point's height above that plane; a point in the plane (h = 0, even at a sample
         # point, d = 0) or behind it gets nothing.
+        # Taken as (h / d) (r / d)^2 with r^2 = A / (N pi), each factor of order one at any scale
+        # (A / d^3 itself over- or underflows float32 for lengths of 1e30 or 1e-30).
         height = np.maximum(dot(points - self.vertices[0].astype(dtype), self.normal.astype(dtype)), 0)
         d = np.where(distance > 0, distance, 1)
-        scale = (height * dtype.type(self.area / (len(origin) * np.pi))) / (d * d * d)
+        ratio = dtype.type(np.sqrt(self.area / (len(origin) * np.pi))) / d
+        scale = height / d
+        scale *= ratio
+        scale *= ratio
         return LightSamples(direction, distance, scale, self.intensity, origin[:, None, :])
 
     def surface(self) -> Mesh:
