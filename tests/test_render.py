@@ -36,6 +36,8 @@ def test_zbuffer_ids_and_depth_match_a_ray_caster():
 @pytest.mark.parametrize("kwargs, message", [
     ({"hsr": "painter"}, "render hsr"), ({"shading": "toon"}, "render shading"),
     ({"shadows": "raytrace"}, "render shadows"),
+    ({"shadows": "map", "map_bias": 1e300}, r"render map_bias: expected a number <= 1000000"),
+    ({"shadows": "map", "map_slope_bias": -1}, r"render map_slope_bias: expected a number >= 0"),
 ])
 def test_bad_options_are_named(kwargs, message):
     with pytest.raises(raster.SceneError, match=message):

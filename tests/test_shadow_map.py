@@ -242,6 +242,24 @@ def test_every_visibility_method_and_shading_mode_gets_the_same_shadows(hsr, sha
     assert img.shadow.sum() > 300
 
 
+@pytest.mark.parametrize("cutoff, views", [(59.0, 1), (61.0, 3), (89.999, 3)])
+def test_a_spotlight_wider_than_one_view_casts_through_a_cube_as_its_volumes_do(cutoff, views):
+    """A cone of more than MAX_SHADOW_VIEW (120 degrees) takes a cube of views (here three of
+    its faces reached): a cone near 180 degrees fits no perspective view, and the one it was
+    given (clamped below 180) was refused by the camera once widened by the filter's margin."""
+    scene = _scene("spotlight")
+    light = scene.lights[0]
+    spot = raster.SpotLight(light.position, light.target, up=light.up, intensity=light.intensity, cutoff=cutoff,
+                            attenuation=light.attenuation)
+    scene = scene.replace(lights=[spot])
+    maps, volumes = raster.render(scene, shadows="map"), raster.render(scene, shadows="volume")
+    assert maps.stats["shadow_maps"] == views
+    mask, exact = maps.shadow[..., 0], volumes.shadow[..., 0]
+    agreement = np.mean(mask == exact)
+    print(f"cutoff {cutoff}: {views} view(s), agreement with the volumes {agreement:.5f}")
+    assert np.mean(exact > 0) > 0.005 and agreement > 0.999             # measured 0.9998-0.9999
+
+
 # ----------------------------------------------------------------------------- the method's parts
 
 

@@ -251,10 +251,12 @@ def test_shadow_frustum_holds_the_cone():
     assert np.array_equal(frustum["target"], light.target) and np.array_equal(frustum["up"], light.up)
     xy = _cone_in_map(light, 30)                   # the cone's edge touches the map's edges, inside
     assert np.all((xy >= -1e-9) & (xy <= 64 + 1e-9)) and np.max(np.abs(xy - 32)) > 31.9
-    wide = raster.SpotLight((0.3, 2, 0.5), (0, 0, 0), up=(0, 0, -1), cutoff=90)
-    assert 179 < wide.shadow_frustum()["fov"] < 180
-    xy = _cone_in_map(wide, 89.9)
-    assert np.all((xy >= 0) & (xy <= 64))
+    widest = raster.SpotLight((0.3, 2, 0.5), (0, 0, 0), up=(0, 0, -1), cutoff=60)   # MAX_SHADOW_VIEW: one view
+    assert widest.shadow_frustum()["fov"] == 120
+    xy = _cone_in_map(widest, 60)
+    assert np.all((xy >= -1e-9) & (xy <= 64 + 1e-9)) and np.max(np.abs(xy - 32)) > 31.9
+    for cutoff in (60.001, 90):                    # wider: no view holds it well (or at all), a cube does
+        assert raster.SpotLight((0.3, 2, 0.5), (0, 0, 0), up=(0, 0, -1), cutoff=cutoff).shadow_frustum() is None
 
 
 def test_samples_stay_finite_at_the_light_itself():

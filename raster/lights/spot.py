@@ -26,13 +26,16 @@ import numpy as np
 
 from .. import validate
 from ..arrays import apply
-from ..camera import MAX_FOV
 from ..errors import SceneError
 from .attenuation import Attenuated, Attenuation
 from .base import Light, LightSamples, LookAt, rgb
 from .point import radial_samples
 
 AXES = ("x", "y", "z")
+#: The widest cone (its full angle, degrees) whose shadow map is one perspective view: the
+#: texels at the edge of a wider view are more than 4 times the size of those at its
+#: centre, and a cone near 180 degrees fits no view; a wider cone takes a cube of six.
+MAX_SHADOW_VIEW = 120.0
 
 
 class SpotLight(Attenuated, Light):
@@ -112,12 +115,14 @@ class SpotLight(Attenuated, Light):
         return ("Warn's spotlight has no physical twin: Mitsuba's spot ramps linearly from the beam width "
                 "to the cutoff angle instead of falling off as cos^p, and has no flaps")
 
-    def shadow_frustum(self) -> dict:
+    def shadow_frustum(self) -> dict | None:
         """The one perspective view that holds the cone, for a shadow map: ``eye``, ``target``,
-        ``up`` (3-vectors) and ``fov``, the full cone angle 2 * cutoff in degrees (at most
-        the widest camera, just below 180)."""
+        ``up`` (3-vectors) and ``fov``, the full cone angle 2 * cutoff in degrees; None for a
+        cone wider than ``MAX_SHADOW_VIEW`` (a cube of six views holds it instead)."""
+        if 2 * self.cutoff > MAX_SHADOW_VIEW:
+            return None
         return {"eye": self.position.copy(), "target": self.target.copy(), "up": self.up.copy(),
-                "fov": min(2 * self.cutoff, MAX_FOV)}
+                "fov": 2 * self.cutoff}
 
     def digest(self):
         return ("spot", tuple(self.position), tuple(self.target), tuple(self.up), tuple(self.intensity),

@@ -102,6 +102,8 @@ from ..surface import block_rows, positions
 #: The largest tan(theta) of the slope term (theta about 84 degrees); points whose geometric
 #: normal faces away from the light get it too.
 MAX_SLOPE = 10.0
+#: The largest depth biases, in texels (far beyond any depth a map holds; float32 keeps them).
+MAX_BIAS = 1e6
 #: Near plane of the light's perspective views, relative to the scene's bounding-box diagonal.
 NEAR = 1e-5
 #: Bytes per texel of a window being drawn (the depth keys, their decoded copy, its place
@@ -126,7 +128,7 @@ class ShadowMap:
         "map_resolution": "texels along a side of each map (a cube face, a light's frustum, the "
                           "longer side of an orthographic map), a few of them a margin for the filter; "
                           "default 1024",
-        "map_bias": "constant depth bias, in texels at the point; default 1",
+        "map_bias": "constant depth bias, in texels at the point (at most MAX_BIAS, 1e6); default 1",
         "map_slope_bias": "slope-scaled depth bias, in texels per unit tan(theta) (theta between the "
                           "geometric normal and the light), times 1 + the filter's radius; default 1.5",
         "map_filter": "percentage-closer filtering over k x k texels (1: the nearest texel only); "
@@ -141,8 +143,8 @@ class ShadowMap:
         self.margin = self.filter // 2 + 1
         self.resolution = validate.number(map_resolution, "render map_resolution", low=2 * self.margin + 1,
                                           high=1 << 14, integer=True)
-        self.bias = validate.number(map_bias, "render map_bias", low=0)
-        self.slope_bias = validate.number(map_slope_bias, "render map_slope_bias", low=0)
+        self.bias = validate.number(map_bias, "render map_bias", low=0, high=MAX_BIAS)
+        self.slope_bias = validate.number(map_slope_bias, "render map_slope_bias", low=0, high=MAX_BIAS)
         self.scene, self.geometry, self.fragments = scene, geometry, fragments
         self.memory_budget = memory_budget
         #: (3, G) float32 geometric normals of the source triangles, on the side the camera sees.
