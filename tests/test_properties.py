@@ -210,11 +210,8 @@ def check_scene(scene):
         assert np.array_equal(getattr(ref, name), getattr(again, name)), f"{name} differs between two renders"
     for shading in ("flat", "gouraud"):
         check_finite(render(scene, shading=shading, per_light=True))
-    for shadows in ("map", "volume"):
-        try:
-            img = render(scene, shadows=shadows)
-        except raster.SceneError:
-            continue
+    for shadows in ("map", "volume"):                   # a scene that renders casts shadows too
+        img = render(scene, shadows=shadows)
         check_finite(img)
         assert ((img.shadow >= 0) & (img.shadow <= 1)).all(), f"shadows={shadows}: a blocked share outside [0, 1]"
         assert np.all(img.rgb <= ref.rgb + 1e-6 * np.abs(ref.rgb) + 1e-30), f"shadows={shadows} added light"
