@@ -69,9 +69,9 @@ class AreaLight(Light):
         direction, distance = unit_and_length(origin[:, None, :] - points[None])
         # Every p_j lies in the light's plane, so cos theta_j / d_j^2 = h / d_j^3 with h the
         # point's height above that plane; a point in the plane (h = 0, even at a sample
-        # point, d = 0) or behind it gets nothing.
-        # Taken as (h / d) (r / d)^2 with r^2 = A / (N pi), each factor of order one at any scale
-        # (A / d^3 itself over- or underflows float32 for lengths of 1e30 or 1e-30).
+        # point, d = 0) or behind it gets nothing. The scale (A / N pi) h / d^3 is taken as
+        # (h / d) (r / d)^2, r^2 = A / (N pi): each factor is of order one at any scale, where
+        # A / d^3 over- or underflows float32 for lengths of 1e30 or 1e-30.
         height = np.maximum(dot(points - self.vertices[0].astype(dtype), self.normal.astype(dtype)), 0)
         d = np.where(distance > 0, distance, 1)
         ratio = dtype.type(np.sqrt(self.area / (len(origin) * np.pi))) / d
