@@ -105,7 +105,7 @@ def test_a_lamp_scaled_to_huge_or_tiny_lengths_lights_its_scaled_points_as_at_un
                                          [raster.AreaLight(np.array(LAMP) * k, samples=2)]), shadows="volume").rgb
               for k in (1.0, size)]
     assert np.isfinite(images[1]).all() and images[0].max() > 0
-    assert np.allclose(images[1], images[0], rtol=1e-5, atol=0)
+    assert np.allclose(images[1], images[0], rtol=5e-6, atol=0)                   # measured 8e-7
 
 
 def test_n_sample_estimate_converges_to_lamberts_formula():
