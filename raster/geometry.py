@@ -74,6 +74,18 @@ class SourceTriangles:
         return float(np.linalg.norm([np.ptp(vertices[:, k]) for k in range(3)]))
 
     @cached_property
+    def frame(self) -> np.ndarray:
+        """(3,) float64 the point the shading stage gives its float32 points relative to: the
+        middle of the triangles' bounding box where that lies farther from the world's origin
+        than the box's diagonal (float32 world coordinates would lose the scene's own digits),
+        else the origin (world coordinates themselves)."""
+        if not len(self.world):
+            return np.zeros(3)
+        vertices = self.world.reshape(-1, 3)
+        centre = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
+        return centre if np.linalg.norm(centre) > self.diagonal else np.zeros(3)
+
+    @cached_property
     def world_components(self) -> np.ndarray:
         """``world`` with each coordinate stored apart, (3, G, 3): what a camera's view gathers."""
         return np.ascontiguousarray(self.world.transpose(2, 0, 1))

@@ -2,8 +2,9 @@
 
 For a block of fragments (a triangle and an image point each) this gives the source
 triangle and object, the camera depth z, the distance from the eye along the pixel ray,
-the world position (the eye plus z times the pixel's ray) and the unit vector towards
-the eye; on demand, the perspective-correct barycentrics in the source triangle and the
+the position relative to the scene's ``frame`` (:attr:`raster.geometry.SourceTriangles.frame`:
+the world's origin, or the scene's centre for a scene far from it, so that float32 keeps
+its digits; lights and shadows are told the frame) and the unit vector towards the eye; on demand, the perspective-correct barycentrics in the source triangle and the
 interpolated vertex normal. Everything comes from linear functions of the image point
 per image-space triangle (:class:`raster.geometry.Planes`), evaluated in float64 and
 handed on in the float type asked for: float32 for shading, float64 for the
@@ -39,8 +40,8 @@ class SurfacePoints:
         block; camera_z64 : (n,) camera z in float64 (for depth comparisons).
     origin : the fragments and their rows (a slice) these points are, where :func:`blocks`
         made them (None elsewhere).
-    Made on first use: position, to_eye : (n, 3) world point and unit vector to
-        the eye; bary : (n, 3) barycentrics in the source triangle; normal : (n, 3) the
+    Made on first use: position, to_eye : (n, 3) the point relative to ``frame`` (world
+        axes) and the unit vector to the eye; bary : (n, 3) barycentrics in the source triangle; normal : (n, 3) the
         interpolated, renormalised vertex normal, turned towards the eye on two-sided faces
         seen from behind.
     """
@@ -56,6 +57,7 @@ class SurfacePoints:
     ray: tuple = field(repr=False)          # the pixels' camera-space rays (x, y; z = 1) and their lengths
     view: object = field(repr=False)
     camera_z64: np.ndarray = field(repr=False)     # camera z in float64
+    frame: np.ndarray | None = field(default=None, repr=False)  # what position is relative to (None: world)
     origin: tuple | None = field(default=None, repr=False)     # (fragments, rows) the points are, from blocks()
 
     def __len__(self):
@@ -63,9 +65,9 @@ class SurfacePoints:
 
     @cached_property
     def _world(self):
-        """Position and unit vector to the eye: the eye plus z times the pixel's world ray."""
+        """Position relative to ``frame`` and unit vector to the eye: the eye plus z times the pixel's world ray."""
         ray_x, ray_y, length = self.ray
-        return world_points(self.view, ray_x, ray_y, self.camera_z, length)
+        return world_points(self.view, ray_x, ray_y, self.camera_z, length, frame=self.frame)
 
     @property
     def position(self) -> np.ndarray:
@@ -99,12 +101,14 @@ def evaluate(table, triangle, x, y) -> np.ndarray:
     return out
 
 
-def world_points(view, ray_x, ray_y, camera_z, length=None, out=None):
-    """World points (n, 3) at camera depth ``camera_z`` on the pixel rays (``ray_x``, ``ray_y``,
-    1) of camera ``view``, in the rays' float type (into ``out`` (3, n) if given); with
-    ``length`` (the rays' lengths) also the unit vectors (n, 3) to the eye."""
+def world_points(view, ray_x, ray_y, camera_z, length=None, out=None, frame=None):
+    """Points (n, 3) relative to ``frame`` (world points where None), at camera depth
+    ``camera_z`` on the pixel rays (``ray_x``, ``ray_y``, 1) of camera ``view``, in the rays'
+    float type (into ``out`` (3, n) if given); with ``length`` (the rays' lengths) also the
+    unit vectors (n, 3) to the eye."""
     dtype = camera_z.dtype
-    rotation, eye = view.rotation.astype(dtype), view.eye.astype(dtype)
+    rotation = view.rotation.astype(dtype)
+    eye = (view.eye if frame is None else view.eye - frame).astype(dtype)
     position = np.empty((3, len(camera_z)), dtype=dtype) if out is None else out
     to_eye = None if length is None else np.empty_like(position)
     for k in range(3):
@@ -131,7 +135,7 @@ def surface_points(geometry: Geometry, x, y, triangle, dtype=np.float32) -> Surf
     camera_z = z.astype(dtype)
     return SurfacePoints(x=x, y=y, triangle=triangle, source=source, object=np.take(geometry.object, source, mode="clip"),
                          camera_z=camera_z, depth=camera_z * length, planes=geometry.planes,
-                         ray=(ray_x, ray_y, length), view=geometry.view, camera_z64=z)
+                         ray=(ray_x, ray_y, length), view=geometry.view, camera_z64=z, frame=geometry.triangles.frame)
 
 
 def block_rows(count: int, size: int = BLOCK):
@@ -141,13 +145,14 @@ def block_rows(count: int, size: int = BLOCK):
 
 
 def positions(geometry: Geometry, fragments, dtype=np.float32) -> np.ndarray:
-    """(F, 3) world points of every fragment's sample point, bit for bit as the
-    :class:`SurfacePoints` of :func:`blocks` give them."""
+    """(F, 3) every fragment's sample point relative to the scene's ``frame``, bit for bit as
+    the :class:`SurfacePoints` of :func:`blocks` give them."""
     out = np.empty((3, len(fragments)), dtype=dtype)
     for rows in block_rows(len(fragments)):
         x, y = fragments.sample_points(rows)
         camera_z = _camera_z(geometry, fragments.triangle[rows], x, y).astype(dtype)
-        world_points(geometry.view, *_rays(geometry.view, x, y, np.dtype(dtype).type), camera_z, out=out[:, rows])
+        world_points(geometry.view, *_rays(geometry.view, x, y, np.dtype(dtype).type), camera_z, out=out[:, rows],
+                     frame=geometry.triangles.frame)
     return out.T
 
 

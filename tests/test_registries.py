@@ -25,11 +25,12 @@ class PairLight(Light):
         self.intensity = np.asarray(intensity, dtype=float)
         self.name = name
 
-    def samples(self, points):
-        to_light = self.points[:, None, :].astype(points.dtype) - points[None]
+    def samples(self, points, frame=None):
+        origin = self.points if frame is None else self.points - frame
+        to_light = origin[:, None, :].astype(points.dtype) - points[None]
         distance = np.linalg.norm(to_light, axis=-1)
         return LightSamples(to_light / distance[..., None], distance, 1 / distance**2, self.intensity,
-                            self.points[:, None, :])
+                            origin[:, None, :])
 
     def twin(self, plugins):
         return None

@@ -303,8 +303,8 @@ class _TwoBulbs(raster.Light):
         self.a, self.b = np.asarray(a, float), np.asarray(b, float)
         self.intensity, self.name, self.per_point = np.asarray(intensity, float), None, per_point
 
-    def samples(self, points):
-        origin = np.stack([self.a, self.b])[:, None]
+    def samples(self, points, frame=None):
+        origin = np.stack([self.a, self.b])[:, None] - (0 if frame is None else frame)
         d = origin.astype(points.dtype) - points[None]
         dist = np.linalg.norm(d, axis=-1)
         if self.per_point:
@@ -430,9 +430,11 @@ def test_maps_beyond_the_memory_budget_are_refused_before_they_are_drawn():
 class _SplitBulbs(_TwoBulbs):
     """Two samples whose origins move with the side of the scene a point is on (x < 0 or not)."""
 
-    def samples(self, points):
-        shift = np.where(points[:, 0] < 0, -0.3, 0.3).astype(points.dtype)[None, :, None] * np.array([1, 0, 0])
-        origin = (np.stack([self.a, self.b])[:, None] + shift).astype(points.dtype)
+    def samples(self, points, frame=None):
+        # the side of the scene in world x (points are relative to ``frame``)
+        world_x = points[:, 0] + (0 if frame is None else frame[0])
+        shift = np.where(world_x < 0, -0.3, 0.3).astype(points.dtype)[None, :, None] * np.array([1, 0, 0])
+        origin = (np.stack([self.a, self.b])[:, None] + shift - (0 if frame is None else frame)).astype(points.dtype)
         d = origin - points[None]
         dist = np.linalg.norm(d, axis=-1)
         return LightSamples(d / dist[..., None], dist, 0.5 / dist ** 2, self.intensity, origin)

@@ -304,7 +304,7 @@ def test_points_off_the_pixel_centres_count_by_the_fill_rule_at_the_point():
     light = scene.lights[0]
     off, agree, total = 0, 0, 0
     for _, pts in blocks(geometry, fragments):
-        samples = light.samples(pts.position.astype(np.float32))
+        samples = light.samples(pts.position.astype(np.float32), pts.frame)
         blocked = method.blocked(0, samples, pts, pts.normal)[0]
         # The light-facing points by the shading normal, not grazing by the geometric one.
         normal = scene.triangles.face_normal[pts.source] * np.where(geometry.backfacing[pts.source], -1, 1)[:, None]
@@ -368,7 +368,7 @@ def test_blocked_is_float32_samples_by_points_and_refuses_moving_samples():
     method = ShadowVolumes(scene, geometry, hsr_methods.get("zbuffer").visible(scene, geometry))
     _, pts = next(blocks(geometry, hsr_methods.get("zbuffer").visible(scene, geometry)))
     normal = np.tile(np.float32([0, 1, 0]), (len(pts), 1))
-    samples = scene.lights[0].samples(pts.position.astype(np.float32))
+    samples = scene.lights[0].samples(pts.position.astype(np.float32), pts.frame)
     out = method.blocked(0, samples, pts, normal)
     assert out.shape == (1, len(pts)) and out.dtype == np.float32 and set(np.unique(out)) == {0.0, 1.0}
     moving = LightSamples(samples.direction, samples.distance, samples.scale, samples.colour,

@@ -29,7 +29,7 @@ from .. import validate
 from ..arrays import dot, unit_and_length
 from ..errors import SceneError
 from ..mesh import Mesh, polygon
-from .base import Light, LightSamples, rgb
+from .base import Light, LightSamples, relative, rgb
 
 #: Vertices may miss a parallelogram (``v0 + v2 = v1 + v3``) by this fraction of its size.
 PARALLELOGRAM_TOLERANCE = 1e-6
@@ -63,16 +63,16 @@ class AreaLight(Light):
         """(3,) the emitted radiance ``L_e`` (the light's ``intensity``)."""
         return self.intensity
 
-    def samples(self, points) -> LightSamples:
+    def samples(self, points, frame=None) -> LightSamples:
         dtype = points.dtype
-        origin = self.points.astype(dtype)
+        origin = relative(self.points, frame).astype(dtype)
         direction, distance = unit_and_length(origin[:, None, :] - points[None])
         # Every p_j lies in the light's plane, so cos theta_j / d_j^2 = h / d_j^3 with h the
         # point's height above that plane; a point in the plane (h = 0, even at a sample
         # point, d = 0) or behind it gets nothing. The scale (A / N pi) h / d^3 is taken as
         # (h / d) (r / d)^2, r^2 = A / (N pi): each factor is of order one at any scale, where
         # A / d^3 over- or underflows float32 for lengths of 1e30 or 1e-30.
-        height = np.maximum(dot(points - self.vertices[0].astype(dtype), self.normal.astype(dtype)), 0)
+        height = np.maximum(dot(points - relative(self.vertices[0], frame).astype(dtype), self.normal.astype(dtype)), 0)
         d = np.where(distance > 0, distance, 1)
         ratio = dtype.type(np.sqrt(self.area / (len(origin) * np.pi))) / d
         scale = height / d

@@ -11,6 +11,12 @@ method tests visibility against (None for a light at infinity: the points see it
 ``direction``). Shading never asks what kind of light it is; shadows never live inside
 a light.
 
+Points may be given relative to a point of the scene (``samples(points, frame)``: the
+points are ``frame`` + each point, and so are the samples' origins): shading passes them
+relative to the eye, so that float32 keeps the digits of a scene far from the world's
+origin (a light at 1e4 seen from a point at 1e4 has a direction worth 1e-3 in float32
+world coordinates, 1e-7 in the eye's).
+
 A light type is one class that sets :attr:`Light.kind` (its scene-file ``type``) and
 :attr:`Light.keys` (the keys of its ``[[light]]`` table), takes those keys as keyword
 arguments, implements :meth:`Light.samples`, :meth:`Light.twin` and :meth:`Light.digest`
@@ -29,6 +35,11 @@ if TYPE_CHECKING:
     from ..mesh import Mesh
 
 
+def relative(position, frame) -> np.ndarray:
+    """A light's ``position`` (float64) in the frame of points given relative to ``frame`` (None: world)."""
+    return position if frame is None else position - frame
+
+
 @dataclass
 class LightSamples:
     """A light's samples at ``n`` points; arrays (S, n, ...) in the points' float type.
@@ -37,7 +48,8 @@ class LightSamples:
     distance : (S, n) distance to the samples (inf for a light at infinity).
     scale : (S, n) arriving intensity over ``colour`` (attenuation and the light's model).
     colour : (3,) float64 RGB intensity ``I_l``.
-    origin : (S, 1 or n, 3) the samples' positions, or None for a light at infinity.
+    origin : (S, 1 or n, 3) the samples' positions, or None for a light at infinity
+        (relative to the ``frame`` the points were given in).
     """
 
     direction: np.ndarray
@@ -67,8 +79,9 @@ class Light:
     name: str | None
     intensity: np.ndarray
 
-    def samples(self, points: np.ndarray) -> LightSamples:
-        """The light's samples at world points (n, 3)."""
+    def samples(self, points: np.ndarray, frame=None) -> LightSamples:
+        """The light's samples at points (n, 3): world points, or relative to ``frame`` (3,)
+        where given (see the module docstring)."""
         raise NotImplementedError
 
     def surface(self) -> Mesh | None:

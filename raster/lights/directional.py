@@ -24,7 +24,7 @@ class DirectionalLight(Light):
         self.intensity = validate.vector(intensity, "directional light intensity", nonnegative=True)
         self.name = validate.name(name, "directional light name")
 
-    def samples(self, points) -> LightSamples:
+    def samples(self, points, frame=None) -> LightSamples:
         n = len(points)
         direction = np.broadcast_to((-self.direction).astype(points.dtype), (1, n, 3))
         return LightSamples(direction, np.full((1, n), np.inf, dtype=points.dtype),

@@ -13,7 +13,7 @@ import numpy as np
 from .. import validate
 from ..arrays import difference, unit, unit_and_length
 from .attenuation import NEAREST, Attenuated, Attenuation, NearLightWarning
-from .base import Light, LightSamples, rgb
+from .base import Light, LightSamples, relative, rgb
 
 
 class PointLight(Attenuated, Light):
@@ -28,8 +28,8 @@ class PointLight(Attenuated, Light):
         self.falloff = Attenuation(attenuation)
         self.name = validate.name(name, "point light name")
 
-    def samples(self, points) -> LightSamples:
-        return radial_samples(self.position, self.intensity, self.falloff, points)
+    def samples(self, points, frame=None) -> LightSamples:
+        return radial_samples(self.position, self.intensity, self.falloff, points, frame)
 
     def twin(self, plugins):
         if plugins == "physical":
@@ -54,20 +54,22 @@ class PointLight(Attenuated, Light):
         return {"position": self.position, "intensity": self.intensity, "attenuation": self.attenuation}
 
 
-def radial_samples(position, intensity, falloff, points) -> LightSamples:
-    """The one sample of a source at ``position`` (3,) seen from ``points`` (n, 3), in their
-    float type: direction, distance ``d`` and scale ``falloff(d)``.
+def radial_samples(position, intensity, falloff, points, frame=None) -> LightSamples:
+    """The one sample of a source at world ``position`` (3,) seen from ``points`` (n, 3) (world,
+    or relative to ``frame``), in their float type: direction, distance ``d`` and scale
+    ``falloff(d)``.
 
     Within :data:`~raster.lights.attenuation.NEAREST` of the source the direction is found
     in float64 (in float32 the squared length of a vector shorter than about 1e-19
     underflows); there the inverse-square law is clamped, with a :class:`NearLightWarning`."""
-    direction, distance = unit_and_length(difference(position.astype(points.dtype), points))
+    here = relative(position, frame)
+    direction, distance = unit_and_length(difference(here.astype(points.dtype), points))
     if distance.size and distance.min() < NEAREST:
         near = np.flatnonzero(distance < NEAREST)
-        to_light = position - points[near].astype(np.float64)
+        to_light = here - points[near].astype(np.float64)
         direction[near] = unit(to_light)
         if falloff.physical and np.any(to_light):            # not only points at the source itself
             warnings.warn(f"a lit point lies within {NEAREST:.2g} of the light at {position.tolist()}: 1/d^2 is "
                           f"clamped at {NEAREST ** -2:.2g} there (attenuation [a0, a1, a2] with a0 > 0 bounds "
                           f"a light near its source)", NearLightWarning, stacklevel=2)
-    return LightSamples(direction[None], distance[None], falloff(distance)[None], intensity, position[None, None])
+    return LightSamples(direction[None], distance[None], falloff(distance)[None], intensity, here[None, None])

@@ -28,7 +28,7 @@ from .. import validate
 from ..arrays import apply
 from ..errors import SceneError
 from .attenuation import Attenuated, Attenuation
-from .base import Light, LightSamples, LookAt, rgb
+from .base import Light, LightSamples, LookAt, relative, rgb
 from .point import radial_samples
 
 AXES = ("x", "y", "z")
@@ -71,10 +71,10 @@ class SpotLight(Attenuated, Light):
         self.falloff = Attenuation(attenuation, "spot light attenuation")
         self.name = validate.name(name, "spot light name")
 
-    def warn(self, points) -> np.ndarray:
-        """Warn's factor (n,) float64 at world points (n, 3): cos^p(gamma) inside the cone
-        and the flaps, 0 outside."""
-        local = apply(self.frame, np.asarray(points, dtype=np.float64) - self.position)
+    def warn(self, points, frame=None) -> np.ndarray:
+        """Warn's factor (n,) float64 at points (n, 3) (world, or relative to ``frame``):
+        cos^p(gamma) inside the cone and the flaps, 0 outside."""
+        local = apply(self.frame, np.asarray(points, dtype=np.float64) - relative(self.position, frame))
         length = np.sqrt(np.einsum("ij,ij->i", local, local))
         cos = np.divide(local[:, 2], length, out=np.zeros_like(length), where=length > 0)
         inside = cos >= self.cos_cutoff
@@ -83,9 +83,9 @@ class SpotLight(Attenuated, Light):
             inside &= (coordinate >= low) & (coordinate <= high)
         return np.where(inside, np.maximum(cos, 0.0) ** self.exponent, 0.0)
 
-    def samples(self, points) -> LightSamples:
-        out = radial_samples(self.position, self.intensity, self.falloff, points)
-        out.scale *= self.warn(points).astype(points.dtype)
+    def samples(self, points, frame=None) -> LightSamples:
+        out = radial_samples(self.position, self.intensity, self.falloff, points, frame)
+        out.scale *= self.warn(points, frame).astype(points.dtype)
         return out
 
     def twin(self, plugins):

@@ -31,6 +31,8 @@ class Frame:
         self.emission_planar = emission if emission.any() else None
         self.ns, self.phong = m["ns"].astype(np.float32), m["phong"]
         self.eye = scene.camera.eye
+        #: what the shading stage's float32 points are relative to (``SourceTriangles.frame``)
+        self.origin = geometry.triangles.frame
         self.one_material = all(np.all(t == t[:1]) for t in m.values())
 
     def per_object(self, table, objects) -> np.ndarray:
@@ -58,7 +60,7 @@ class Frame:
         if self.shadows.none:
             return None
         if samples is None:
-            samples = self.lights[i].samples(points32)
+            samples = self.lights[i].samples(points32, self.origin)
         return self.shadows.blocked(i, samples, pts, normal)
 
 
@@ -76,14 +78,15 @@ def light_rgb(frame: Frame, objects, a, b) -> np.ndarray:
 
 
 def corner_rgb(frame: Frame, points, normals, objects) -> np.ndarray:
-    """Every light's unshadowed radiance (L, 3, n) at points (n, 3) with normals (n, 3) on
-    objects (n,): what Gouraud and flat shading evaluate once and reuse."""
-    points = points.astype(np.float32)
+    """Every light's unshadowed radiance (L, 3, n) at world points (n, 3) with normals (n, 3)
+    on objects (n,): what Gouraud and flat shading evaluate once and reuse (in float32,
+    relative to the frame's ``origin``)."""
+    points = (points - frame.origin).astype(np.float32)
     normals = normals.astype(np.float32)
-    to_eye = unit(frame.eye.astype(np.float32) - points)
+    to_eye = unit((frame.eye - frame.origin).astype(np.float32) - points)
     a = np.zeros((len(frame.lights), len(points)), dtype=np.float32)
     b = np.zeros_like(a)
     for i, light in enumerate(frame.lights):
-        a[i], b[i] = light_terms(light.samples(points), normals, to_eye, frame.per_object(frame.ns, objects),
+        a[i], b[i] = light_terms(light.samples(points, frame.origin), normals, to_eye, frame.per_object(frame.ns, objects),
                                  frame.per_object(frame.phong, objects))
     return light_rgb(frame, objects, a, b)

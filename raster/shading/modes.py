@@ -91,7 +91,7 @@ class Phong(_Mode):
         b = np.zeros_like(a)
         blocked = None if frame.shadows.none else np.zeros_like(a)
         for i, light in enumerate(frame.lights):
-            samples = light.samples(points32)
+            samples = light.samples(points32, frame.origin)
             fraction = frame.pixel_shadows(i, points32, pts, normal, samples)
             unblocked = None if fraction is None else 1 - fraction
             a[i], b[i] = light_terms(samples, normal, to_eye, ns, phong, unblocked, n_dot_v)

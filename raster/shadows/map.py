@@ -146,6 +146,8 @@ class ShadowMap:
         self.bias = validate.number(map_bias, "render map_bias", low=0, high=MAX_BIAS)
         self.slope_bias = validate.number(map_slope_bias, "render map_slope_bias", low=0, high=MAX_BIAS)
         self.scene, self.geometry, self.fragments = scene, geometry, fragments
+        #: what the points and light samples asked about are relative to (``SourceTriangles.frame``)
+        self.frame = geometry.triangles.frame
         self.memory_budget = memory_budget
         #: (3, G) float32 geometric normals of the source triangles, on the side the camera sees.
         seen = geometry.face_normal * np.where(geometry.backfacing, -1.0, 1.0)[:, None]
@@ -252,7 +254,7 @@ class ShadowMap:
         seen = take_columns(self.seen_normal, self._hint_sources())
         texels, origins = None, None
         for rows in block_rows(len(hint)):
-            samples = light.samples(hint[rows])
+            samples = light.samples(hint[rows], self.frame)
             if samples.origin.shape[1] != 1 and np.ptp(samples.origin, axis=1).any():
                 return None
             if texels is None:
@@ -284,7 +286,8 @@ class ShadowMap:
         return [(self._view(light_index, o), np.flatnonzero(inverse.ravel() == k)) for k, o in enumerate(unique)]
 
     def _view(self, light_index, where, at_infinity=False):
-        """The map(s) of light ``light_index`` from origin ``where`` (or along ``where`` at infinity), made once."""
+        """The map(s) of light ``light_index`` from origin ``where`` (relative to ``frame``; or
+        along ``where`` at infinity), made once."""
         key = (light_index, at_infinity, where.tobytes())
         if key not in self._views:
             frustum = self.frustums[light_index]
@@ -293,7 +296,7 @@ class ShadowMap:
                 view = _Along(self, where, objects)
             elif frustum is not None:
                 forward = np.asarray(frustum["target"], dtype=np.float64) - np.asarray(frustum["eye"], dtype=np.float64)
-                view = _Frustum(self, self._camera(where, forward, frustum["up"], frustum["fov"]), objects)
+                view = _Frustum(self, self._camera(where + self.frame, forward, frustum["up"], frustum["fov"]), objects)
             else:
                 view = _Cube(self, where, objects)
             self._views[key] = view
@@ -577,6 +580,8 @@ class _Perspective(_Map):
     def __init__(self, owner, camera, objects):
         super().__init__(owner, camera.size)
         self.camera, self.objects = camera, objects
+        #: the camera's eye relative to the owner's ``frame``, as the points are
+        self.eye = camera.eye - owner.frame
 
     def draw(self, out):
         cam, (x0, y0, x1, y1) = self.camera, self.window
@@ -608,9 +613,10 @@ class _Perspective(_Map):
 
     def project(self, points):
         """Map coordinates (u, v), camera z, the texel size there (world units) and whether the
-        point lies beyond the near plane, for points (n, 3), in their float type."""
+        point lies beyond the near plane, for points (n, 3) relative to the owner's ``frame``,
+        in their float type."""
         cam, dtype = self.camera, points.dtype
-        offset = [points[:, j] - dtype.type(cam.eye[j]) for j in range(3)]
+        offset = [points[:, j] - dtype.type(self.eye[j]) for j in range(3)]
         c = []
         for row in cam.rotation:
             terms = [(offset[j], dtype.type(r)) for j, r in enumerate(row) if r != 0]
@@ -660,11 +666,13 @@ class _Cube(_View):
     from the origin, reordered and signed (opposite faces read the same axes): every face at once."""
 
     def __init__(self, owner, origin, objects):
+        #: the cube's centre relative to the owner's ``frame``, as the points are
         self.origin = origin
-        # each face's target a power of two at least the origin's size along its axis: a unit
-        # step would vanish in the origin's rounding far from zero (the face looks exactly along it)
-        reach = np.exp2(np.ceil(np.log2(max(1.0, float(np.abs(origin).max())))))
-        faces = [_Perspective(owner, owner._camera(origin, reach * np.array(axis, float), up, 90.0), objects)
+        centre = origin + owner.frame
+        # each face's target a power of two at least the centre's size along its axis: a unit
+        # step would vanish in the centre's rounding far from zero (the face looks exactly along it)
+        reach = np.exp2(np.ceil(np.log2(max(1.0, float(np.abs(centre).max())))))
+        faces = [_Perspective(owner, owner._camera(centre, reach * np.array(axis, float), up, 90.0), objects)
                  for axis, up in CUBE]
         rotation = np.array([f.camera.rotation for f in faces])                  # (6, 3, 3)
         assert np.array_equal(np.abs(rotation).sum(axis=2), np.ones((6, 3)))      # one +-1 per row
@@ -717,6 +725,8 @@ class _Orthographic(_Map):
         width, height = np.minimum(np.ceil(extent * self.scale), inner).astype(int) + 2 * owner.margin
         super().__init__(owner, (int(width), int(height)))
         self.far = float((owner.scene.triangles.world.reshape(-1, 3) @ self.frame[2]).max()) + owner.diagonal
+        #: the owner's frame in the map's axes: points are given relative to it
+        self.shift = apply(self.frame, owner.frame)
 
     def draw(self, out):
         """The whole map (its window is all of it, into ``out``): ``d = D - 1/z'`` from the
@@ -733,7 +743,8 @@ class _Orthographic(_Map):
         return z
 
     def project(self, points):
-        c = apply(self.frame, points)
+        c = apply(self.frame, points)                       # float64, relative to the owner's frame
+        c += self.shift
         u, v = ((c[:, :2] - self.low) * self.scale + self.owner.margin).T
         return u, v, c[:, 2], np.full(len(c), 1.0 / self.scale), np.ones(len(c), dtype=bool)
 

@@ -106,6 +106,8 @@ class ShadowVolumes:
             raise SceneError(f"render shadows='volume': light {light_index}'s samples move with the shaded point; "
                              "shadow volumes need fixed sample positions")
         position = where[0].astype(np.float64)
+        if not at_infinity:
+            position += self.scene.triangles.frame          # the samples' frame (raster.surface)
         key = (light_index, at_infinity, position.tobytes())
         if key not in self._volumes:
             self._volumes[key] = Volume(self, position, at_infinity, self.scene.occluders(light_index))
