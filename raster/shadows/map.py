@@ -44,7 +44,10 @@ maps let go, so that one sample's maps are kept at a time, not every sample's; t
 look-ups read the table and mask the points that do not face the light.
 The Z-buffer's keys round the depths by less than 1e-10 relative for up to a million
 triangles, and the points are projected in their own float type (float32 in shading:
-6e-8 relative), both far below a bias of a texel.
+6e-8 relative), both far below a bias of a texel. Points and light samples come relative
+to the scene's ``frame`` (:attr:`raster.geometry.SourceTriangles.frame`), so that float32
+keeps that precision far from the world's origin; the maps' cameras are placed in the
+world (the frame added back in float64).
 
 Which surfaces occlude: every object, through the same preparation as for the camera,
 closed meshes one-sided (the light sees their front faces) and open surfaces two-sided.
