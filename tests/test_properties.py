@@ -8,7 +8,7 @@ objects of every shape, random materials, lights and cameras, small images.
   centre within ~1e-9 px of an edge of either triangle, or depths equal to 1e-9 relative;
 * two renders of one scene are identical.
 
-Some scenes are scaled to lengths of 1e-30 .. 1e30 (their lights unattenuated).
+Some scenes are scaled to lengths of 1e-30 .. 1e30 (their lights unattenuated) or moved 1e6 from the origin.
 
 The default suite runs a fixed, small set of examples; ``-m slow`` runs hundreds.
 """
@@ -107,30 +107,30 @@ def lights(draw, index):
                             flaps=flaps, attenuation=draw(attenuation), name=name)
 
 
-def scaled(scene, s):
+def scaled(scene, s, offset=0.0):
     """``scene`` with every length times ``s`` and its lights unattenuated (so that the
-    picture is the same at any scale)."""
+    picture is the same at any scale), then moved by ``offset`` (3,)."""
     cam = scene.camera
-    camera = raster.Camera(cam.eye * s, cam.target * s, cam.up, cam.fov, cam.size, cam.near * s)
-    objects = [raster.Object(o.name, raster.Mesh(o.mesh.vertices * s, o.mesh.faces, o.mesh.given_normals,
+    camera = raster.Camera(cam.eye * s + offset, cam.target * s + offset, cam.up, cam.fov, cam.size, cam.near * s)
+    objects = [raster.Object(o.name, raster.Mesh(o.mesh.vertices * s + offset, o.mesh.faces, o.mesh.given_normals,
                                                  polygons=o.mesh.polygons, closed=o.mesh.closed), o.material)
                for o in scene.objects]
     lights = []
     for light in scene.lights:
         if isinstance(light, raster.SpotLight):
-            light = raster.SpotLight(light.position * s, light.target * s, light.up, light.intensity, light.exponent,
-                                     light.cutoff, {k: (lo * s, hi * s) for k, (lo, hi) in light.flaps.items()},
-                                     "none", light.name)
+            light = raster.SpotLight(light.position * s + offset, light.target * s + offset, light.up, light.intensity,
+                                     light.exponent, light.cutoff,
+                                     {k: (lo * s, hi * s) for k, (lo, hi) in light.flaps.items()}, "none", light.name)
         elif isinstance(light, raster.PointLight):
-            light = raster.PointLight(light.position * s, light.intensity, "none", light.name)
+            light = raster.PointLight(light.position * s + offset, light.intensity, "none", light.name)
         lights.append(light)
     return raster.Scene(camera, objects, lights, scene.ambient, scene.background)
 
 
 @st.composite
 def scenes(draw):
-    """A random scene, at unit scale or scaled by 1e-30 .. 1e30, or the SceneError its
-    construction raised."""
+    """A random scene, at unit scale, scaled by 1e-30 .. 1e30 or moved 1e6 from the origin, or
+    the SceneError its construction raised."""
     try:
         target = np.array(draw(point)) * 0.5
         towards = np.array(draw(direction))
@@ -142,7 +142,9 @@ def scenes(draw):
         objects = [raster.Object(f"o{i}", draw(shapes()), draw(materials(i))) for i in range(count)]
         light_list = [draw(lights(i)) for i in range(draw(st.integers(0, 3)))]
         scene = raster.Scene(camera, objects, light_list, ambient=draw(colour), background=draw(colour))
-        scale = draw(st.sampled_from([1.0] * 6 + [1e-30, 1e-12, 1e12, 1e30]))
+        scale = draw(st.sampled_from([1.0] * 6 + [1e-30, 1e-12, 1e12, 1e30, "far"]))
+        if scale == "far":                                   # a million units from the origin
+            return scaled(scene, 1.0, np.array([1e6, 5e5, -7e5]))
         return scene if scale == 1 else scaled(scene, scale)
     except raster.SceneError as refusal:
         return refusal
