@@ -220,13 +220,15 @@ def test_degenerate_and_sliver_triangles_stay_finite_and_match_a_ray_caster():
 # ----------------------------------------------------------------------------- 4. near-plane crossings
 
 
-def _visible_planes(scene):
-    """Closed form of near_plane.toml per pixel: (object id, distance) of the nearest of the
-    floor (y = 0, |x| <= 3, |z| <= 4) and the wall (x = 0.55, 0 <= y <= 1.2, -2 <= z <= 4)
-    at camera z >= near, and pixels within 1e-9 of a boundary (either way)."""
+def _visible_planes(scene, shift=np.zeros(3)):
+    """Closed form of near_plane.toml (moved by ``shift``) per pixel: (object id, distance) of
+    the nearest of the floor (y = 0, |x| <= 3, |z| <= 4) and the wall (x = 0.55, 0 <= y <= 1.2,
+    -2 <= z <= 4) at camera z >= near, the floor's hit point (world), and pixels within 1e-9
+    of a boundary (either way)."""
     near = scene.camera.near
-    tf, pf, zf = plane_hit(scene, (0, 0, 0), np.array([0.0, 1.0, 0.0]))
-    tw, pw, zw = plane_hit(scene, (0.55, 0, 0), np.array([1.0, 0.0, 0.0]))
+    tf, pf, zf = plane_hit(scene, shift, np.array([0.0, 1.0, 0.0]))
+    tw, pw, zw = plane_hit(scene, shift + (0.55, 0, 0), np.array([1.0, 0.0, 0.0]))
+    world_pf, pf, pw = pf, pf - shift, pw - shift
     eps = 1e-9
     floor = np.isfinite(tf) & (np.abs(pf[..., 0]) <= 3) & (np.abs(pf[..., 2]) <= 4) & (zf >= near)
     wall = np.isfinite(tw) & (pw[..., 1] >= 0) & (pw[..., 1] <= 1.2) & (pw[..., 2] >= -2) & (pw[..., 2] <= 4) & \
@@ -235,7 +237,7 @@ def _visible_planes(scene):
         (np.abs(pw[..., 1] - 1.2) <= eps) | (np.abs(pw[..., 1]) <= eps) | (np.abs(np.abs(pf[..., 0]) - 3) <= eps)
     tf, tw = np.where(floor, tf, np.inf), np.where(wall, tw, np.inf)
     ids = np.where(np.isfinite(np.minimum(tf, tw)), np.where(tw < tf, 1, 0), -1)
-    return ids, np.minimum(tf, tw), pf, tie
+    return ids, np.minimum(tf, tw), world_pf, tie
 
 
 def test_polygons_cut_by_the_near_plane_keep_the_closed_form_depth_and_radiance():
@@ -569,3 +571,27 @@ def test_every_case_of_the_stability_report_has_its_scene_test_and_figure(tmp_pa
         assert case["test"].split("::")[1] in globals()
         for scene in case["scene"].split(", "):
             assert (SCENES.parent / scene.split(" ")[0]).is_file(), scene
+
+
+# ----------------------------------------------------------------------------- 12. a scene far from the origin
+
+
+@pytest.mark.parametrize("offset", [1e3, 1e6, 1e7])
+def test_a_scene_far_from_the_origin_keeps_its_closed_form_depth_and_radiance(offset):
+    # In float32 world coordinates a point 1e6 from the origin is known to 0.06 (radiance was
+    # 2-5 % off there); the shading stage works relative to the scene's centre.
+    base = load("near_plane")
+    shift = offset * stability.DIRECTION
+    scene = stability.moved(base, shift)
+    img = raster.render(scene)
+    ids, t, p, tie = _visible_planes(scene, shift)
+    on_floor = (img.object_id == 0) & (ids == 0)
+    depth = np.abs(img.depth[on_floor] - t[on_floor]) / t[on_floor]
+    light, m = scene.lights[0], base.objects[0].material
+    to_light = light.position - p[on_floor]
+    expected = m.ka * scene.ambient + m.kd * light.intensity * (to_light[:, 1] / np.linalg.norm(to_light, axis=-1) ** 3)[:, None]
+    rad = np.linalg.norm(img.rgb[on_floor] - expected, axis=-1) / np.linalg.norm(expected, axis=-1)
+    print(f"moved {offset:g}: frame {scene.triangles.frame}, depth {depth.max():.2e}, radiance {rad.max():.2e}")
+    assert np.linalg.norm(scene.triangles.frame) > 0.5 * offset
+    assert not ((img.object_id != ids) & ~tie).any() and on_floor.sum() > 1000
+    assert depth.max() < 1e-6 and rad.max() < 5e-6                     # measured 1.6e-7, 5.1e-7 (as at the origin)

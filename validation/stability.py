@@ -683,8 +683,71 @@ def inside_closed(run: Run) -> Case:
                 {"rgb": img.rgb, "mitsuba": ref.rgb, "ids": img.object_id, "mitsuba_ids": ref.object_id})
 
 
+# ----------------------------------------------------------------------------- 12. a scene far from the world's origin
+
+#: How far the scenes are moved, along DIRECTION (0: where they are).
+OFFSETS = (0.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7)
+DIRECTION = np.array([1.0, 0.5, -0.7])
+
+
+def moved(scene, shift) -> raster.Scene:
+    """``scene`` with its camera, objects and point and spot lights moved by ``shift`` (3,)."""
+    cam = scene.camera
+    camera = raster.Camera(cam.eye + shift, cam.target + shift, cam.up, cam.fov, cam.size, cam.near)
+    objects = [raster.Object(o.name, raster.Mesh(o.mesh.vertices + shift, o.mesh.faces, o.mesh.given_normals,
+                                                 polygons=o.mesh.polygons, closed=o.mesh.closed), o.material)
+               for o in scene.objects]
+    lights = [raster.SpotLight(light.position + shift, light.target + shift, light.up, light.intensity, light.exponent,
+                               light.cutoff, light.flaps, light.attenuation, light.name)
+              if isinstance(light, raster.SpotLight) else
+              raster.PointLight(light.position + shift, light.intensity, light.attenuation, light.name)
+              for light in scene.lights]
+    return raster.Scene(camera, objects, lights, scene.ambient, scene.background)
+
+
+def far_from_origin(run: Run) -> Case:
+    base = run.scene("near_plane", None, 320)
+    floor = base.objects[object_index(base, "floor")]
+    up = np.array([0.0, 1.0, 0.0])
+    box = run.scene("shadow_box", 96, 240)
+    unmoved = {shadows: raster.render(box, shadows=shadows).shadow for shadows in ("map", "volume")}
+    rows, far_rgb = [], None
+    for offset in OFFSETS:
+        shift = offset * DIRECTION
+        scene = moved(base, shift)
+        img = raster.render(scene)
+        ids, t, p, tie = polygon_visibility(scene)
+        ok = (img.object_id == 0) & (ids == 0)
+        rad = diffuse_point_radiance(scene, floor.material, p[ok], up, scene.lights[0])
+        rad_error = np.linalg.norm(img.rgb[ok] - rad, axis=-1) / np.linalg.norm(rad, axis=-1)
+        far_box = moved(box, shift)
+        rows.append({"offset": offset, "frame": scene.triangles.frame.tolist(), "floor_pixels": int(ok.sum()),
+                     "visibility_mismatches": int(((img.object_id != ids) & ~tie).sum()),
+                     "depth_max_relative_error": float((np.abs(img.depth[ok] - t[ok]) / t[ok]).max(initial=0)),
+                     "radiance_max_relative_error": float(rad_error.max(initial=0)),
+                     **{f"shadow_{shadows}_pixels_changed": int((raster.render(far_box, shadows=shadows).shadow
+                                                                 != unmoved[shadows]).sum())
+                        for shadows in ("map", "volume")}})
+        far_rgb = img.rgb
+    return Case("far_from_origin", "A scene far from the world's origin", "scenes/near_plane.toml and "
+                "scenes/shadow_box.toml, moved up to 1e7 away",
+                f"{TESTS}::test_a_scene_far_from_the_origin_keeps_its_closed_form_depth_and_radiance",
+                "nothing to say: the shading stage works relative to the scene's centre "
+                "(raster.geometry.SourceTriangles.frame) where the scene lies farther from the origin than its "
+                "own size, and its float32 keeps the scene's digits",
+                {"size": list(base.camera.size), "shadow_size": list(box.camera.size), "sweep": rows},
+                "near_plane.toml moved 1e7 along (1, 0.5, -0.7), and the largest relative error of the floor's "
+                "depth and radiance against the ray-plane intersection and the closed-form diffuse radiance as the "
+                "scene moves away; the numbers also count the pixels of shadow_box.toml's shadow masks (maps and "
+                "volumes) that change when it is moved as far. In float32 world coordinates a point 1e6 from the "
+                "origin is known to 0.06: the radiance was 2-5 % off there and shadow maps put acne on 3 % of the "
+                "image, before the shading stage took the scene's centre as its origin.",
+                {"rgb": far_rgb, "sweep": rows})
+
+
 CASES = {case.__name__: case for case in (coplanar, interpenetrating, slivers, near_plane, near_light, shadow_bias,
-                                           gouraud, depth_complexity, warnock_depth, backface_nonconvex, inside_closed)}
+                                           gouraud, depth_complexity, warnock_depth, backface_nonconvex, inside_closed,
+                                           far_from_origin)}
 
 
 def measure(keys=None, quick=False, cache=None) -> list[Case]:

@@ -285,8 +285,24 @@ def inside_closed(fig, case):
     show(axes[1, 1], ids_to_rgb(d["mitsuba_ids"]), "Mitsuba object ids", linear=False)
 
 
+def far_from_origin(fig, case):
+    rows = case.data["sweep"]
+    offset = np.array([r["offset"] for r in rows])
+    axes = fig.subplots(1, 2)
+    show(axes[0], case.data["rgb"], f"moved {offset[-1]:g} from the origin")
+    for key, label in (("depth_max_relative_error", "depth"), ("radiance_max_relative_error", "radiance")):
+        values = np.array([r[key] for r in rows], dtype=float)
+        axes[1].loglog(np.maximum(offset, 1.0), np.maximum(values, 1e-12), "o-", label=label)
+    axes[1].axhline(np.finfo(np.float32).eps, color="grey", lw=0.8, ls=":", label="float32 epsilon")
+    changed = sum(r["shadow_map_pixels_changed"] + r["shadow_volume_pixels_changed"] for r in rows)
+    axes[1].set_title(f"shadow pixels that change, maps and volumes: {changed}", fontsize=9)
+    axes[1].set_xlabel("distance moved from the origin (0 drawn at 1)")
+    axes[1].set_ylabel("largest relative error vs closed form")
+    axes[1].legend(fontsize=7)
+
+
 FIGURES = {f.__name__: f for f in (coplanar, interpenetrating, slivers, near_plane, near_light, shadow_bias, gouraud,
-                                    depth_complexity, warnock_depth, backface_nonconvex, inside_closed)}
+                                    depth_complexity, warnock_depth, backface_nonconvex, inside_closed, far_from_origin)}
 #: Figure sizes in inches (width, height) where the default does not fit.
 SIZES = {"coplanar": (14, 7), "gouraud": (13, 10), "shadow_bias": (14, 6), "inside_closed": (9, 7)}
 
