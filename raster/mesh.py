@@ -131,6 +131,10 @@ class Mesh:
         """True when no vertex lies in front of any face's plane (beyond 1e-9 of the mesh's size)."""
         return convex(self.vertices, self.faces)
 
+    def moved(self, offset) -> "Mesh":
+        """The same mesh moved by ``offset`` (3,)."""
+        return Mesh(self.vertices + offset, self.faces, self.given_normals, polygons=self.polygons, closed=self.closed)
+
     def faceted(self) -> "Mesh":
         """The same surface with every face given its own vertices and its face normal."""
         corners = self.corners.reshape(-1, 3)

@@ -102,6 +102,10 @@ class Object:
     material = property(lambda self: self._material)
     emits_for = property(lambda self: self._emits_for, doc="Index of the light this object is the surface of, or None.")
 
+    def moved(self, offset) -> "Object":
+        """The same object moved by ``offset`` (3,)."""
+        return Object(self.name, self.mesh.moved(offset), self.material, emits_for=self.emits_for)
+
     def with_material(self, material) -> "Object":
         """The same object with another material."""
         return Object(self.name, self.mesh, material, emits_for=self.emits_for)
@@ -205,6 +209,15 @@ class Scene:
     def with_size(self, size) -> "Scene":
         """The same scene seen by the same camera at another image size."""
         return self.replace(camera=self.camera.with_size(size))
+
+    def moved(self, offset) -> "Scene":
+        """The same scene moved by ``offset`` (3,): its camera, objects and lights (the drawn
+        lights are made anew from the moved ones)."""
+        offset = validate.vector(offset, "scene moved offset")
+        cam = self.camera
+        camera = Camera(cam.eye + offset, cam.target + offset, cam.up, cam.fov, cam.size, cam.near)
+        return self.replace(camera=camera, objects=[o.moved(offset) for o in self.objects if o.emits_for is None],
+                            lights=[light.moved(offset) for light in self.lights])
 
     def replace(self, **changes) -> "Scene":
         """A copy with some of ``camera``, ``objects``, ``lights``, ``ambient``, ``background`` changed."""

@@ -107,22 +107,22 @@ def lights(draw, index):
                             flaps=flaps, attenuation=draw(attenuation), name=name)
 
 
-def scaled(scene, s, offset=0.0):
+def scaled(scene, s):
     """``scene`` with every length times ``s`` and its lights unattenuated (so that the
-    picture is the same at any scale), then moved by ``offset`` (3,)."""
+    picture is the same at any scale)."""
     cam = scene.camera
-    camera = raster.Camera(cam.eye * s + offset, cam.target * s + offset, cam.up, cam.fov, cam.size, cam.near * s)
-    objects = [raster.Object(o.name, raster.Mesh(o.mesh.vertices * s + offset, o.mesh.faces, o.mesh.given_normals,
+    camera = raster.Camera(cam.eye * s, cam.target * s, cam.up, cam.fov, cam.size, cam.near * s)
+    objects = [raster.Object(o.name, raster.Mesh(o.mesh.vertices * s, o.mesh.faces, o.mesh.given_normals,
                                                  polygons=o.mesh.polygons, closed=o.mesh.closed), o.material)
                for o in scene.objects]
     lights = []
     for light in scene.lights:
         if isinstance(light, raster.SpotLight):
-            light = raster.SpotLight(light.position * s + offset, light.target * s + offset, light.up, light.intensity,
-                                     light.exponent, light.cutoff,
-                                     {k: (lo * s, hi * s) for k, (lo, hi) in light.flaps.items()}, "none", light.name)
+            light = raster.SpotLight(light.position * s, light.target * s, light.up, light.intensity, light.exponent,
+                                     light.cutoff, {k: (lo * s, hi * s) for k, (lo, hi) in light.flaps.items()},
+                                     "none", light.name)
         elif isinstance(light, raster.PointLight):
-            light = raster.PointLight(light.position * s + offset, light.intensity, "none", light.name)
+            light = raster.PointLight(light.position * s, light.intensity, "none", light.name)
         lights.append(light)
     return raster.Scene(camera, objects, lights, scene.ambient, scene.background)
 
@@ -144,7 +144,7 @@ def scenes(draw):
         scene = raster.Scene(camera, objects, light_list, ambient=draw(colour), background=draw(colour))
         scale = draw(st.sampled_from([1.0] * 6 + [1e-30, 1e-12, 1e12, 1e30, "far"]))
         if scale == "far":                                   # a million units from the origin
-            return scaled(scene, 1.0, np.array([1e6, 5e5, -7e5]))
+            return scene.moved([1e6, 5e5, -7e5])
         return scene if scale == 1 else scaled(scene, scale)
     except raster.SceneError as refusal:
         return refusal

@@ -103,23 +103,6 @@ def test_method_options_reach_their_method_and_no_other():
         raster.render(scene, hsr="abuffer", max_fragments=10)
 
 
-def _moved(scene, offset):
-    """The scene with its camera, objects and point and spot lights moved by ``offset``."""
-    cam = scene.camera
-    camera = raster.Camera(eye=cam.eye + offset, target=cam.target + offset, up=cam.up, fov=cam.fov, size=cam.size,
-                           near=cam.near)
-    objects = [raster.Object(o.name, raster.Mesh(o.mesh.vertices + offset, o.mesh.faces, o.mesh.given_normals,
-                                                 polygons=o.mesh.polygons, closed=o.mesh.closed), o.material)
-               for o in scene.objects]
-    lights = [raster.PointLight(light.position + offset, light.intensity, light.attenuation)
-              if isinstance(light, raster.PointLight) else
-              raster.SpotLight(light.position + offset, light.target + offset, up=light.up, intensity=light.intensity,
-                               exponent=light.exponent, cutoff=light.cutoff, flaps=light.flaps,
-                               attenuation=light.attenuation)
-              for light in scene.lights]
-    return raster.Scene(camera, objects, lights, scene.ambient, scene.background)
-
-
 @pytest.mark.parametrize("name", ["shadow_box", "spotlight"])
 @pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
 def test_a_scene_a_million_units_from_the_origin_renders_as_at_the_origin(name, shading):
@@ -127,7 +110,7 @@ def test_a_scene_a_million_units_from_the_origin_renders_as_at_the_origin(name, 
     # was 2-5 % off and shadow maps covered 3 % of the image in acne. The shading stage now
     # works relative to the scene's centre (SourceTriangles.frame).
     scene = raster.load_scene(f"scenes/{name}.toml").with_size((96, 72))
-    far = _moved(scene, np.array([1e6, 0.5e6, -0.7e6]))
+    far = scene.moved([1e6, 0.5e6, -0.7e6])
     assert np.linalg.norm(far.triangles.frame) > 1e6 and not scene.triangles.frame.any()
     for shadows in ("none", "map", "volume"):
         near_img, far_img = raster.render(scene, shading=shading, shadows=shadows), \

@@ -582,7 +582,7 @@ def test_a_scene_far_from_the_origin_keeps_its_closed_form_depth_and_radiance(of
     # 2-5 % off there); the shading stage works relative to the scene's centre.
     base = load("near_plane")
     shift = offset * stability.DIRECTION
-    scene = stability.moved(base, shift)
+    scene = base.moved(shift)
     img = raster.render(scene)
     ids, t, p, tie = _visible_planes(scene, shift)
     on_floor = (img.object_id == 0) & (ids == 0)

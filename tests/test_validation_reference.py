@@ -73,3 +73,24 @@ def test_k_squared_spp_is_a_k_by_k_grid():
     fine = validation.reference(scene.with_size((128, 82))).rgb
     coarse = validation.reference(scene, spp=4).rgb
     assert relative_error(coarse, fine.reshape(41, 2, 64, 2, 3).mean(axis=(1, 3))).max() < 1e-4
+
+
+def test_a_scene_a_million_units_from_the_origin_gets_its_reference_at_the_origin_and_passes():
+    # Mitsuba renders in float32: moved 1e6 away, shadow_box's reference had 1.5 % of its
+    # object ids and 4 % of its shadow region wrong and the comparison failed the raster. The
+    # reference renders the scene moved to the raster's frame and moves its positions back.
+    scene = raster.load_scene("scenes/shadow_box.toml").with_size((48, 36))
+    offset = np.array([1e6, 5e5, -7e5])
+    far = scene.moved(offset)
+    near_ref, far_ref = validation.reference(scene, shadows=True), validation.reference(far, shadows=True)
+    assert np.array_equal(far_ref.object_id, near_ref.object_id) and np.array_equal(far_ref.shadow, near_ref.shadow)
+    seen = near_ref.covered
+    shift = np.abs(far_ref.position[seen] - offset - near_ref.position[seen]).max()
+    print(f"reference positions moved back: {shift:.1e} from the unmoved reference's")
+    assert shift < 6e-6 and np.array_equal(far_ref.position[~seen], near_ref.position[~seen])   # measured 6e-7
+    lit = near_ref.rgb > 1e-3
+    rgb = np.max(np.abs(far_ref.rgb[lit] - near_ref.rgb[lit]) / near_ref.rgb[lit])
+    print(f"reference radiance: {rgb:.1e} relative to the unmoved reference's")
+    assert rgb < 1e-5
+    for shadows in ("volume", "map"):
+        assert validation.compare(far, shadows=shadows).verdict() == "pass"

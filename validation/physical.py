@@ -87,6 +87,8 @@ from raster.lights import AreaLight, PointLight, SpotLight
 from raster.lights.base import emitter_list, rgb
 from raster.output.mitsuba import check_spp, energy_conserving, mesh_shape, sampler as sampler_dict
 
+from .reference import centred
+
 #: Samples per pixel of each part (k*k); PARTS independent parts.
 SPP = 144
 PARTS = 8
@@ -315,7 +317,7 @@ def _parts(scene, spp, max_depth, sampler, seed) -> list[np.ndarray]:
     from .variant import mitsuba
 
     mi = mitsuba()
-    mi_scene = mi.load_dict(to_physical(scene, spp, max_depth, sampler))
+    mi_scene = mi.load_dict(to_physical(centred(scene)[0], spp, max_depth, sampler))
     return [np.array(mi.render(mi_scene, spp=spp, seed=PARTS * seed + k), dtype=np.float64)[..., :3]
             for k in range(PARTS)]
 

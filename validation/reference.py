@@ -73,6 +73,16 @@ class Reference:
         return self.object_id >= 0
 
 
+def centred(scene) -> tuple[Scene, np.ndarray]:
+    """``scene`` moved to the raster's shading frame (``raster.geometry.SourceTriangles.frame``:
+    the scene's centre where it lies farther from the origin than its own size, else the
+    origin), and that frame. Mitsuba renders in float32: a scene far from the origin is
+    given to it where its digits survive, and what a reference keeps of the world (the
+    visible points' ``position``) is moved back."""
+    frame = scene.triangles.frame
+    return (scene.moved(-frame) if frame.any() else scene), frame
+
+
 def _check(scene, plugins):
     if not isinstance(scene, Scene):
         raise SceneError(f"reference: expected a raster.Scene, got {type(scene).__name__}")
@@ -145,6 +155,7 @@ def reference(scene: Scene, plugins: str = "textbook", spp: int = 1, shadows: bo
     from .variant import mitsuba
 
     _check(scene, plugins)
+    scene, frame = centred(scene)
     config = settings(plugins, spp, shadows, emitter_samples, seed)
     samples = emitter_grid(config["emitter_samples"], config["seed"])
     mi = mitsuba()
@@ -163,7 +174,8 @@ def reference(scene: Scene, plugins: str = "textbook", spp: int = 1, shadows: bo
     depth = np.where(covered, image[..., 5], np.inf)
     return Reference(rgb=shadowed if shadows else unshadowed, unshadowed=unshadowed, shadowed=shadowed,
                      lights=lights, object_id=np.rint(image[..., 3]).astype(np.int32),
-                     face=np.rint(image[..., 4]).astype(np.int32), depth=depth, position=image[..., 6:9],
+                     face=np.rint(image[..., 4]).astype(np.int32), depth=depth,
+                     position=np.where(covered[..., None], image[..., 6:9] + frame, image[..., 6:9]),
                      normal=image[..., 9:12], shadow=shadow, settings=config)
 
 
@@ -177,6 +189,7 @@ def direct(scene: Scene, plugins: str = "textbook", spp: int = 1) -> np.ndarray:
 
     _check(scene, plugins)
     spp = check_spp(spp)
+    scene, _ = centred(scene)
     mi = mitsuba()
     cam = scene.camera
     total = np.zeros((cam.height, cam.width, 3))
@@ -198,6 +211,7 @@ def ambient_environment(scene: Scene, spp: int = 1) -> np.ndarray:
 
     _check(scene, "physical")
     spp = check_spp(spp)
+    scene, _ = centred(scene)
     mi = mitsuba()
     d = to_mitsuba(scene, plugins="physical", spp=spp, lights=[])
     d["integrator"] = {"type": "direct", "emitter_samples": 0, "bsdf_samples": 1}

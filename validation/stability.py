@@ -690,21 +690,6 @@ OFFSETS = (0.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7)
 DIRECTION = np.array([1.0, 0.5, -0.7])
 
 
-def moved(scene, shift) -> raster.Scene:
-    """``scene`` with its camera, objects and point and spot lights moved by ``shift`` (3,)."""
-    cam = scene.camera
-    camera = raster.Camera(cam.eye + shift, cam.target + shift, cam.up, cam.fov, cam.size, cam.near)
-    objects = [raster.Object(o.name, raster.Mesh(o.mesh.vertices + shift, o.mesh.faces, o.mesh.given_normals,
-                                                 polygons=o.mesh.polygons, closed=o.mesh.closed), o.material)
-               for o in scene.objects]
-    lights = [raster.SpotLight(light.position + shift, light.target + shift, light.up, light.intensity, light.exponent,
-                               light.cutoff, light.flaps, light.attenuation, light.name)
-              if isinstance(light, raster.SpotLight) else
-              raster.PointLight(light.position + shift, light.intensity, light.attenuation, light.name)
-              for light in scene.lights]
-    return raster.Scene(camera, objects, lights, scene.ambient, scene.background)
-
-
 def far_from_origin(run: Run) -> Case:
     base = run.scene("near_plane", None, 320)
     floor = base.objects[object_index(base, "floor")]
@@ -714,13 +699,13 @@ def far_from_origin(run: Run) -> Case:
     rows, far_rgb = [], None
     for offset in OFFSETS:
         shift = offset * DIRECTION
-        scene = moved(base, shift)
+        scene = base.moved(shift)
         img = raster.render(scene)
         ids, t, p, tie = polygon_visibility(scene)
         ok = (img.object_id == 0) & (ids == 0)
         rad = diffuse_point_radiance(scene, floor.material, p[ok], up, scene.lights[0])
         rad_error = np.linalg.norm(img.rgb[ok] - rad, axis=-1) / np.linalg.norm(rad, axis=-1)
-        far_box = moved(box, shift)
+        far_box = box.moved(shift)
         rows.append({"offset": offset, "frame": scene.triangles.frame.tolist(), "floor_pixels": int(ok.sum()),
                      "visibility_mismatches": int(((img.object_id != ids) & ~tie).sum()),
                      "depth_max_relative_error": float((np.abs(img.depth[ok] - t[ok]) / t[ok]).max(initial=0)),

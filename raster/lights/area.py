@@ -41,6 +41,7 @@ class AreaLight(Light):
 
     kind = "area"
     keys = frozenset({"vertices", "radiance", "samples", "name"})
+    point_fields = ("vertices",)
 
     def __init__(self, vertices, radiance=(1.0, 1.0, 1.0), samples=4, name=None):
         self.vertices = _parallelogram(vertices)

@@ -75,6 +75,8 @@ class Light:
     keys: ClassVar[frozenset]
     #: True for lights whose direction is the same at every point (N.L constant on a plane).
     at_infinity: ClassVar[bool] = False
+    #: The fields of :meth:`_fields` that are points of the world (moved with the scene).
+    point_fields: ClassVar[tuple] = ()
 
     name: str | None
     intensity: np.ndarray
@@ -136,7 +138,14 @@ class Light:
         fields = ", ".join(f"{k}={_plain(v)!r}" for k, v in self._fields().items())
         return f"{type(self).__name__}({fields})"
 
+    def moved(self, offset) -> "Light":
+        """The same light in a scene moved by ``offset`` (3,): its ``point_fields`` shifted."""
+        fields = self._fields()
+        return type(self)(**{k: np.asarray(v) + offset if k in self.point_fields else v for k, v in fields.items()},
+                          name=self.name)
+
     def _fields(self) -> dict:
+        """The constructor's keyword arguments that make this light (but its name)."""
         return {}
 
 

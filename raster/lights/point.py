@@ -21,6 +21,7 @@ class PointLight(Attenuated, Light):
 
     kind = "point"
     keys = frozenset({"position", "intensity", "attenuation", "name"})
+    point_fields = ("position",)
 
     def __init__(self, position, intensity=(1.0, 1.0, 1.0), attenuation="inverse-square", name=None):
         self.position = validate.vector(position, "point light position")

@@ -47,6 +47,7 @@ class SpotLight(Attenuated, Light):
 
     kind = "spot"
     keys = frozenset({"position", "target", "up", "intensity", "exponent", "cutoff", "flaps", "attenuation", "name"})
+    point_fields = ("position", "target")
 
     def __init__(self, position, target, up=(0.0, 1.0, 0.0), intensity=(1.0, 1.0, 1.0), exponent=0.0, cutoff=90.0,
                  flaps=None, attenuation="inverse-square", name=None):
