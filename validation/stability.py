@@ -714,8 +714,8 @@ def far_from_origin(run: Run) -> Case:
                                                                  != unmoved[shadows]).sum())
                         for shadows in ("map", "volume")}})
         far_rgb = img.rgb
-    return Case("far_from_origin", "A scene far from the world's origin", "scenes/near_plane.toml and "
-                "scenes/shadow_box.toml, moved up to 1e7 away",
+    return Case("far_from_origin", "A scene far from the world's origin", "scenes/near_plane.toml (moved up to 1e7 "
+                "away), scenes/shadow_box.toml (likewise)",
                 f"{TESTS}::test_a_scene_far_from_the_origin_keeps_its_closed_form_depth_and_radiance",
                 "nothing to say: the shading stage works relative to the scene's centre "
                 "(raster.geometry.SourceTriangles.frame) where the scene lies farther from the origin than its "
