@@ -2,11 +2,13 @@
 
 For a block of fragments (a triangle and an image point each) this gives the source
 triangle and object, the camera depth z, the distance from the eye along the pixel ray,
-the position relative to the scene's ``frame`` (:attr:`raster.geometry.SourceTriangles.frame`:
-the world's origin, or the scene's centre for a scene far from it, so that float32 keeps
-its digits; lights and shadows are told the frame) and the unit vector towards the eye; on demand, the perspective-correct barycentrics in the source triangle and the
-interpolated vertex normal. Everything comes from linear functions of the image point
-per image-space triangle (:class:`raster.geometry.Planes`), evaluated in float64 and
+the position relative to the scene's ``frame``
+(:attr:`raster.geometry.SourceTriangles.frame`: the world's origin, or the scene's centre
+for a scene far from it, so that float32 keeps its digits; lights and shadows are told
+the frame) and the unit vector towards the eye; on demand, the perspective-correct
+barycentrics in the source triangle and the interpolated vertex normal. Everything comes
+from linear functions of the image point per image-space triangle
+(:class:`raster.geometry.Planes`), evaluated in float64 and
 handed on in the float type asked for: float32 for shading, float64 for the
 per-pixel record. Shading works on blocks of about ``BLOCK`` fragments so that its
 temporaries stay in the processor's cache.
@@ -40,10 +42,12 @@ class SurfacePoints:
         block; camera_z64 : (n,) camera z in float64 (for depth comparisons).
     origin : the fragments and their rows (a slice) these points are, where :func:`blocks`
         made them (None elsewhere).
+    frame : (3,) what ``position`` is relative to (the scene's ``SourceTriangles.frame``;
+        None: the world's origin).
     Made on first use: position, to_eye : (n, 3) the point relative to ``frame`` (world
-        axes) and the unit vector to the eye; bary : (n, 3) barycentrics in the source triangle; normal : (n, 3) the
-        interpolated, renormalised vertex normal, turned towards the eye on two-sided faces
-        seen from behind.
+        axes) and the unit vector to the eye; bary : (n, 3) barycentrics in the source
+        triangle; normal : (n, 3) the interpolated, renormalised vertex normal, turned
+        towards the eye on two-sided faces seen from behind.
     """
 
     x: np.ndarray
@@ -65,7 +69,8 @@ class SurfacePoints:
 
     @cached_property
     def _world(self):
-        """Position relative to ``frame`` and unit vector to the eye: the eye plus z times the pixel's world ray."""
+        """Position relative to ``frame`` and unit vector to the eye: the eye plus z times the
+        pixel's world ray."""
         ray_x, ray_y, length = self.ray
         return world_points(self.view, ray_x, ray_y, self.camera_z, length, frame=self.frame)
 
@@ -135,7 +140,8 @@ def surface_points(geometry: Geometry, x, y, triangle, dtype=np.float32) -> Surf
     camera_z = z.astype(dtype)
     return SurfacePoints(x=x, y=y, triangle=triangle, source=source, object=np.take(geometry.object, source, mode="clip"),
                          camera_z=camera_z, depth=camera_z * length, planes=geometry.planes,
-                         ray=(ray_x, ray_y, length), view=geometry.view, camera_z64=z, frame=geometry.triangles.frame)
+                         ray=(ray_x, ray_y, length), view=geometry.view, camera_z64=z,
+                         frame=geometry.triangles.frame)
 
 
 def block_rows(count: int, size: int = BLOCK):

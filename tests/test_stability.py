@@ -589,7 +589,8 @@ def test_a_scene_far_from_the_origin_keeps_its_closed_form_depth_and_radiance(of
     depth = np.abs(img.depth[on_floor] - t[on_floor]) / t[on_floor]
     light, m = scene.lights[0], base.objects[0].material
     to_light = light.position - p[on_floor]
-    expected = m.ka * scene.ambient + m.kd * light.intensity * (to_light[:, 1] / np.linalg.norm(to_light, axis=-1) ** 3)[:, None]
+    diffuse = to_light[:, 1] / np.linalg.norm(to_light, axis=-1) ** 3
+    expected = m.ka * scene.ambient + m.kd * light.intensity * diffuse[:, None]
     rad = np.linalg.norm(img.rgb[on_floor] - expected, axis=-1) / np.linalg.norm(expected, axis=-1)
     print(f"moved {offset:g}: frame {scene.triangles.frame}, depth {depth.max():.2e}, radiance {rad.max():.2e}")
     assert np.linalg.norm(scene.triangles.frame) > 0.5 * offset

@@ -302,7 +302,8 @@ def far_from_origin(fig, case):
 
 
 FIGURES = {f.__name__: f for f in (coplanar, interpenetrating, slivers, near_plane, near_light, shadow_bias, gouraud,
-                                    depth_complexity, warnock_depth, backface_nonconvex, inside_closed, far_from_origin)}
+                                    depth_complexity, warnock_depth, backface_nonconvex, inside_closed,
+                                    far_from_origin)}
 #: Figure sizes in inches (width, height) where the default does not fit.
 SIZES = {"coplanar": (14, 7), "gouraud": (13, 10), "shadow_bias": (14, 6), "inside_closed": (9, 7)}
 

@@ -87,6 +87,6 @@ def corner_rgb(frame: Frame, points, normals, objects) -> np.ndarray:
     a = np.zeros((len(frame.lights), len(points)), dtype=np.float32)
     b = np.zeros_like(a)
     for i, light in enumerate(frame.lights):
-        a[i], b[i] = light_terms(light.samples(points, frame.origin), normals, to_eye, frame.per_object(frame.ns, objects),
-                                 frame.per_object(frame.phong, objects))
+        a[i], b[i] = light_terms(light.samples(points, frame.origin), normals, to_eye,
+                                 frame.per_object(frame.ns, objects), frame.per_object(frame.phong, objects))
     return light_rgb(frame, objects, a, b)
