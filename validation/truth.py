@@ -44,7 +44,7 @@ from raster import AreaLight, Scene
 from raster.lights.base import rgb
 from raster.plan import image_error
 
-from .reference import integrator_for
+from .reference import centred, integrator_for
 from .translate import to_mitsuba
 
 
@@ -95,7 +95,7 @@ def mitsuba_sampled(scene: Scene, spp: int, seed: int = 0, repeats: int = 1) -> 
     from .variant import mitsuba
 
     mi = mitsuba()
-    scene = converged(scene)
+    scene, _ = centred(converged(scene))
     d = to_mitsuba(scene, plugins="textbook", spp=spp)
     d["camera"]["sampler"] = {"type": "independent", "sample_count": spp, "seed": seed}
     mi_scene = mi.load_dict(d)
