@@ -30,6 +30,11 @@ def radix_sort(order, values) -> np.ndarray:
             return order
 
 
+def relative(position, frame) -> np.ndarray:
+    """A world ``position`` (float64) in the frame of points given relative to ``frame`` (None: the world's)."""
+    return position if frame is None else position - frame
+
+
 def clipped_extent(c, size):
     """Per triangle the length of its extent along one image axis within [0, size]: ``c`` (T, 3)
     its vertices' coordinates on that axis."""

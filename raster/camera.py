@@ -83,6 +83,10 @@ class Camera:
     def height(self) -> int:
         return self.size[1]
 
+    def moved(self, offset) -> "Camera":
+        """The same camera moved by ``offset`` (3,)."""
+        return Camera(self.eye + offset, self.target + offset, self.up, self.fov, self.size, self.near)
+
     def with_size(self, size) -> "Camera":
         """The same camera with another image size (same horizontal field of view)."""
         return Camera(self.eye, self.target, self.up, self.fov, size, self.near)

@@ -68,10 +68,18 @@ class SourceTriangles:
         return spheres
 
     @cached_property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(3,), (3,) the corners of the triangles' bounding box (zeros without triangles)."""
+        if not len(self.world):
+            return np.zeros(3), np.zeros(3)
+        vertices = self.world.reshape(-1, 3)
+        return vertices.min(axis=0), vertices.max(axis=0)
+
+    @cached_property
     def diagonal(self) -> float:
         """The length of the diagonal of the triangles' bounding box (world units)."""
-        vertices = self.world.reshape(-1, 3)
-        return float(np.linalg.norm([np.ptp(vertices[:, k]) for k in range(3)]))
+        low, high = self.bounds
+        return float(np.linalg.norm(high - low))
 
     @cached_property
     def frame(self) -> np.ndarray:
@@ -79,10 +87,8 @@ class SourceTriangles:
         middle of the triangles' bounding box where that lies farther from the world's origin
         than the box's diagonal (float32 world coordinates would lose the scene's own digits),
         else the origin (world coordinates themselves)."""
-        if not len(self.world):
-            return np.zeros(3)
-        vertices = self.world.reshape(-1, 3)
-        centre = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
+        low, high = self.bounds
+        centre = 0.5 * (low + high)
         return centre if np.linalg.norm(centre) > self.diagonal else np.zeros(3)
 
     @cached_property

@@ -24,7 +24,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .arrays import unit
+from .arrays import relative, unit
 from .geometry import Geometry, Planes
 
 #: Fragments per block of the stages after visibility.
@@ -113,7 +113,7 @@ def world_points(view, ray_x, ray_y, camera_z, length=None, out=None, frame=None
     unit vectors (n, 3) to the eye."""
     dtype = camera_z.dtype
     rotation = view.rotation.astype(dtype)
-    eye = (view.eye if frame is None else view.eye - frame).astype(dtype)
+    eye = relative(view.eye, frame).astype(dtype)
     position = np.empty((3, len(camera_z)), dtype=dtype) if out is None else out
     to_eye = None if length is None else np.empty_like(position)
     for k in range(3):

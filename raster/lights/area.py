@@ -26,10 +26,10 @@ from __future__ import annotations
 import numpy as np
 
 from .. import validate
-from ..arrays import dot, unit_and_length
+from ..arrays import dot, relative, unit_and_length
 from ..errors import SceneError
 from ..mesh import Mesh, polygon
-from .base import Light, LightSamples, relative, rgb
+from .base import Light, LightSamples, rgb
 
 #: Vertices may miss a parallelogram (``v0 + v2 = v1 + v3``) by this fraction of its size.
 PARALLELOGRAM_TOLERANCE = 1e-6

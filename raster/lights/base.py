@@ -13,9 +13,10 @@ a light.
 
 Points may be given relative to a point of the scene (``samples(points, frame)``: the
 points are ``frame`` + each point, and so are the samples' origins): shading passes them
-relative to the eye, so that float32 keeps the digits of a scene far from the world's
-origin (a light at 1e4 seen from a point at 1e4 has a direction worth 1e-3 in float32
-world coordinates, 1e-7 in the eye's).
+relative to the scene's frame (:attr:`raster.geometry.SourceTriangles.frame`, its centre
+where it lies far from the world's origin), so that float32 keeps the digits of a scene
+far from the origin (a light at 1e4 seen from a point at 1e4 has a direction worth 1e-3
+in float32 world coordinates, 1e-7 in the scene's).
 
 A light type is one class that sets :attr:`Light.kind` (its scene-file ``type``) and
 :attr:`Light.keys` (the keys of its ``[[light]]`` table), takes those keys as keyword
@@ -33,11 +34,6 @@ import numpy as np
 
 if TYPE_CHECKING:
     from ..mesh import Mesh
-
-
-def relative(position, frame) -> np.ndarray:
-    """A light's ``position`` (float64) in the frame of points given relative to ``frame`` (None: world)."""
-    return position if frame is None else position - frame
 
 
 @dataclass

@@ -11,9 +11,9 @@ import warnings
 import numpy as np
 
 from .. import validate
-from ..arrays import difference, unit, unit_and_length
+from ..arrays import difference, relative, unit, unit_and_length
 from .attenuation import NEAREST, Attenuated, Attenuation, NearLightWarning
-from .base import Light, LightSamples, relative, rgb
+from .base import Light, LightSamples, rgb
 
 
 class PointLight(Attenuated, Light):

@@ -25,10 +25,10 @@ from __future__ import annotations
 import numpy as np
 
 from .. import validate
-from ..arrays import apply
+from ..arrays import apply, relative
 from ..errors import SceneError
 from .attenuation import Attenuated, Attenuation
-from .base import Light, LightSamples, LookAt, relative, rgb
+from .base import Light, LightSamples, LookAt, rgb
 from .point import radial_samples
 
 AXES = ("x", "y", "z")
