@@ -355,6 +355,38 @@ def test_a_light_that_offers_a_frustum_gets_one_perspective_map(mitsuba_referenc
     assert errors.sum() <= (1 - AGREEMENT) * inside.sum()
 
 
+@pytest.mark.parametrize("name, light", [("eye_in_shadow", 0), ("spheres", 0), ("nonconvex", 0)])
+def test_a_point_light_whose_points_fit_one_view_gets_one_map_as_good_as_the_cube(name, light, mitsuba_reference):
+    """The visible points all lie within a 90-degree view of the light: one map turned
+    towards them replaces the cube's faces, and agrees with the shadow rays as well."""
+    scene = _scene(name)
+    point_light_only = scene.replace(lights=[scene.lights[light]])
+    fitted, cube = (raster.render(point_light_only, shadows="map", map_fit=fit) for fit in (True, False))
+    ref = mitsuba_reference(point_light_only, shadows=True)
+    c_fit, c_cube = (_compare(point_light_only, img, ref) for img in (fitted, cube))
+    print(_line(f"{name}, fitted", c_fit), f"({fitted.stats['shadow_maps']} map);", _line("cube", c_cube),
+          f"({cube.stats['shadow_maps']} maps)")
+    assert fitted.stats["shadow_maps"] == 1 < cube.stats["shadow_maps"]
+    assert fitted.stats["shadow_map_texels"] < cube.stats["shadow_map_texels"]
+    assert c_fit["shadowed"] > 100
+    assert c_fit["agreement"] >= AGREEMENT
+    assert c_fit["false"] + c_fit["missed"] - c_fit["ties"] <= 2
+
+
+def test_points_beyond_a_fitted_view_take_a_cube(monkeypatch):
+    """shadow_box's floor and wall spread beyond one 90-degree view of the light: a cube, the
+    same shadows as with map_fit=False. Points the view was not fitted to (not the render's
+    own, here every point) are looked up in a cube too."""
+    scene = _scene("shadow_box")
+    assert _render(scene).stats["shadow_maps"] == 3
+    assert np.array_equal(_render(scene).shadow, _render(scene, map_fit=False).shadow)
+    fitted = _scene("nonconvex")
+    monkeypatch.setattr(map_module.ShadowMap, "_rows", lambda self, points: None)
+    again = raster.render(fitted, shadows="map")
+    assert again.stats["shadow_maps"] == 3
+    assert np.array_equal(again.shadow, raster.render(fitted, shadows="map", map_fit=False).shadow)
+
+
 def test_points_facing_away_from_the_light_are_not_marked(mitsuba_reference):
     """The box's faces turned from the light: a shadow ray from there would hit the box
     itself, but img.shadow leaves them 0 (the model already gives them no light), and so
@@ -405,14 +437,14 @@ def test_a_window_gives_the_same_shadows_as_the_whole_map(monkeypatch, name, opt
 
 
 @pytest.mark.parametrize("name, options", [("shadow_box", {}), ("contact", {"map_filter": 3}), ("slats", {}),
-                                           ("area", {"map_resolution": 256})])
+                                           ("area", {"map_resolution": 256}), ("nonconvex", {"map_filter": 3})])
 @pytest.mark.parametrize("hsr", ["zbuffer", "abuffer"])
 def test_points_placed_once_give_the_shadows_of_points_placed_at_each_look_up(monkeypatch, name, options, hsr):
     scene = _scene(name)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         placed = raster.render(scene, hsr=hsr, shadows="map", **options)
-        monkeypatch.setattr(map_module.ShadowMap, "_rows", lambda self, points: None)
+        monkeypatch.setattr(map_module._View, "_place", lambda self, taps: None)     # as when out of room
         again = raster.render(scene, hsr=hsr, shadows="map", **options)
     assert placed.stats["shadow_map_biased"] == again.stats["shadow_map_biased"]
     assert np.array_equal(placed.shadow, again.shadow) and np.array_equal(placed.rgb, again.rgb)

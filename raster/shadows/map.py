@@ -13,8 +13,12 @@ Views, for each light sample (``LightSamples.origin``; the light is never asked 
 
 * a light whose :meth:`raster.lights.Light.shadow_frustum` gives a view: one perspective
   map with that view's field and direction from each sample's origin;
-* any other sample with an origin (a point light's one): a cube of six 90-degree
-  perspective maps around it. The outer ``k // 2 + 1`` texels on every side of a face
+* any other sample with an origin (a point light's one, an area light's): where the
+  render's visible points, and their taps, all lie in one 90-degree view from the origin
+  towards their centroid (``map_fit``, the default), that one perspective map: a cube face
+  turned to face them, at the cube's texel density, with one preparation and one window
+  instead of up to six (points other than the render's are looked up in a cube);
+* else a cube of six 90-degree perspective maps around it. The outer ``k // 2 + 1`` texels on every side of a face
   (``k`` the filter's width) lie beyond its 90 degrees, so a point is looked up in the
   face of its dominant axis and all its taps lie in that face: a seam needs no
   neighbouring face. A face's rotation is a signed permutation, so the points of every
@@ -136,11 +140,15 @@ class ShadowMap:
                           "geometric normal and the light), times 1 + the filter's radius; default 1.5",
         "map_filter": "percentage-closer filtering over k x k texels (1: the nearest texel only); "
                       "the blocked fraction is the share of them in shadow; default 1",
+        "map_fit": "True: a light sample that shines every way (a point light's, an area light's) whose "
+                   "visible points, and their taps, all lie in one 90-degree view towards their centroid is "
+                   "mapped by that view (a cube face turned to face them) instead of a cube of six; False: "
+                   "always a cube; default True",
     }
     none = False
 
     def __init__(self, scene, geometry, fragments, memory_budget=None, map_resolution=1024, map_bias=1.0,
-                 map_slope_bias=1.5, map_filter=1):
+                 map_slope_bias=1.5, map_filter=1, map_fit=True):
         self.filter = validate.number(map_filter, "render map_filter", low=1, high=15, integer=True)
         #: texels on each side of a map beyond the view it must cover (the filter's reach)
         self.margin = self.filter // 2 + 1
@@ -148,6 +156,7 @@ class ShadowMap:
                                           high=1 << 14, integer=True)
         self.bias = validate.number(map_bias, "render map_bias", low=0, high=MAX_BIAS)
         self.slope_bias = validate.number(map_slope_bias, "render map_slope_bias", low=0, high=MAX_BIAS)
+        self.fit = validate.boolean(map_fit, "render map_fit")
         self.scene, self.geometry, self.fragments = scene, geometry, fragments
         #: what the points and light samples asked about are relative to (``SourceTriangles.frame``)
         self.frame = geometry.triangles.frame
@@ -207,7 +216,7 @@ class ShadowMap:
             direction = samples.direction[s]
             facing = dot(direction, normal) > 0
             texels = self._bias_texels(direction, seen)
-            for view, rows in self._groups(light_index, samples, s):
+            for view, rows in self._groups(light_index, samples, s, fit=hint_rows is not None):
                 if rows is None:
                     out[s] = self._fraction(*view.counts(position, texels, facing, hint_rows))
                 else:
@@ -277,33 +286,58 @@ class ShadowMap:
         """The source triangle of every point of ``all_points``."""
         return np.concatenate([np.take(self.geometry.source, f.triangle) for f in self._hint_sets])
 
-    def _groups(self, light_index, samples, s):
-        """(view, rows) for sample ``s``: the points grouped by the sample's origin (rows None: all)."""
+    def _groups(self, light_index, samples, s, fit):
+        """(view, rows) for sample ``s``: the points grouped by the sample's origin (rows None: all);
+        ``fit``: the points are of ``all_points``, so a view fitted to those holds them."""
         if samples.origin is None:
             travel = -np.asarray(samples.direction[s, 0], dtype=np.float64)
             return [(self._view(light_index, travel / np.linalg.norm(travel), at_infinity=True), None)]
         origin = np.asarray(samples.origin[s], dtype=np.float64)
         if len(origin) == 1:
-            return [(self._view(light_index, origin[0]), None)]
+            return [(self._view(light_index, origin[0], fit=fit), None)]
         unique, inverse = np.unique(origin, axis=0, return_inverse=True)
-        return [(self._view(light_index, o), np.flatnonzero(inverse.ravel() == k)) for k, o in enumerate(unique)]
+        return [(self._view(light_index, o, fit=fit), np.flatnonzero(inverse.ravel() == k))
+                for k, o in enumerate(unique)]
 
-    def _view(self, light_index, where, at_infinity=False):
+    def _view(self, light_index, where, at_infinity=False, fit=True):
         """The map(s) of light ``light_index`` from origin ``where`` (relative to ``frame``; or
-        along ``where`` at infinity), made once."""
-        key = (light_index, at_infinity, where.tobytes())
+        along ``where`` at infinity), made once: an orthographic map at infinity, the light's
+        own frustum if it has one, else (with ``fit`` and ``map_fit``) one view fitted to
+        ``all_points`` where it holds them, else a cube."""
+        frustum = self.frustums[light_index]
+        fit = fit and self.fit and not at_infinity and frustum is None
+        key = (light_index, at_infinity, fit, where.tobytes())
         if key not in self._views:
-            frustum = self.frustums[light_index]
             objects = self.scene.occluders(light_index)
+            cube = (light_index, False, False, where.tobytes())
             if at_infinity:
                 view = _Along(self, where, objects)
             elif frustum is not None:
                 forward = np.asarray(frustum["target"], dtype=np.float64) - np.asarray(frustum["eye"], dtype=np.float64)
                 view = _Frustum(self, self._camera(where + self.frame, forward, frustum["up"], frustum["fov"]), objects)
             else:
-                view = _Cube(self, where, objects)
+                view = self._fitted(where, objects) if fit else None
+                if view is None:
+                    view = self._views[cube] if cube in self._views else _Cube(self, where, objects)
+                    self._views[cube] = view
             self._views[key] = view
         return self._views[key]
+
+    def _fitted(self, where, objects):
+        """One 90-degree perspective map from ``where`` towards the centroid of ``all_points``
+        (a cube face turned to face them, at the cube's texel density), or None where a point
+        of them lies outside it or nearer than its near plane: a cube of maps is then needed."""
+        hint = self.all_points
+        if not len(hint):
+            return None
+        forward = hint.mean(axis=0, dtype=np.float64) - where
+        length = float(np.linalg.norm(forward))
+        if not length > 1e-9 * self.diagonal:
+            return None
+        eye = where + self.frame
+        up = np.eye(3)[np.argmin(np.abs(forward))]
+        view = _Frustum(self, self._camera(eye, forward / length * _reach(eye), up, 90.0), objects, whole=True)
+        return view if view.holds_hint else None
 
     def _camera(self, eye, forward, up, fov) -> Camera:
         """A light's square view from ``eye``: ``fov`` over all but ``margin`` texels on each side."""
@@ -381,15 +415,22 @@ class _View:
     in ``flat``), so that a block of them is tested without being placed again; each map is
     drawn when a point is first looked up in it."""
 
-    def __init__(self, owner, maps, hint=None):
+    def __init__(self, owner, maps, hint=None, whole=False):
         self.owner, self.maps, self.placed = owner, maps, None
-        taps, clipped = [], False
+        taps, clipped, lost = [], False, False
         if hint is not None and len(hint):
             for rows in block_rows(len(hint)):              # in blocks: the temporaries stay in cache
                 taps.append(self._taps(hint[rows]))
-                for m, (box, whole) in self._reach(*taps[-1][:3], taps[-1][5]).items():
+                lost |= not taps[-1][5].all()
+                for m, (box, inside) in self._reach(*taps[-1][:3], taps[-1][5]).items():
                     maps[m].widen(box)
-                    clipped |= not whole
+                    clipped |= not inside
+                if whole and (lost or clipped):
+                    break
+        #: whether every point of the hint, and each of its taps, lies in a map
+        self.holds_hint = not (lost or clipped)
+        if whole and not self.holds_hint:
+            return
         self._lay_out()
         if taps and not clipped:
             self.placed = self._place(taps)
@@ -419,15 +460,17 @@ class _View:
         taps lie in its window), or None where the owner has no room left for placements."""
         offset, left, top, width, height = self.table
         base = offset - top * width - left                  # the flat index of each map's texel (0, 0)
-        parts = []
+        first, parts, start = np.empty(sum(len(t[1]) for t in taps), dtype=np.int64), [], 0
         for index, x0, y0, z, texel, valid in taps:
             stride = width[0] if index is None else np.take(width, index)
-            first = y0 * stride
-            first += x0
-            first += base[0] if index is None else np.take(base, index)
-            parts.append((first, None if self.owner.filter == 1 or index is None else stride, z, texel, valid,
+            into = first[start:start + len(x0)]
+            start += len(x0)
+            np.multiply(y0, stride, out=into)
+            into += x0
+            into += base[0] if index is None else np.take(base, index)
+            parts.append((None if self.owner.filter == 1 or index is None else stride, z, texel, valid,
                           None if index is None else index.astype(np.int8)))
-        fields = [None if part[0] is None else np.concatenate(part) for part in zip(*parts)]
+        fields = [first] + [None if part[0] is None else np.concatenate(part) for part in zip(*parts)]
         size = sum(f.nbytes for f in fields if f is not None)
         if size > self.owner.room:
             return None
@@ -507,7 +550,7 @@ class _View:
             if not rows.any():
                 continue
             width, height = depth_map.size
-            xs, ys = x0[rows], y0[rows]
+            xs, ys = (x0, y0) if rows.all() else (x0[rows], y0[rows])
             taps = (int(xs.min()), int(ys.min()), int(xs.max()) + k, int(ys.max()) + k)
             box = tuple(min(max(b, 0), size) for b, size in zip(taps, (width, height, width, height)))
             if box[0] < box[2] and box[1] < box[3] and not (beyond_windows and _inside(box, depth_map.window)):
@@ -642,6 +685,12 @@ def _image(cam, dtype, x, y, z):
     return u, v, z, z / dtype.type(cam.focal), valid
 
 
+def _reach(eye) -> float:
+    """How far from ``eye`` a light's view puts its target: a power of two at least the eye's
+    coordinates, since a unit step would vanish in their rounding far from zero."""
+    return float(np.exp2(np.ceil(np.log2(max(1.0, float(np.abs(eye).max()))))))
+
+
 def _inside(inner, outer) -> bool:
     return outer is not None and outer[0] <= inner[0] and outer[1] <= inner[1] and inner[2] <= outer[2] \
         and inner[3] <= outer[3]
@@ -653,10 +702,11 @@ def _union(*windows):
 
 
 class _Frustum(_View):
-    """A light's own frustum (a spotlight's): one perspective map."""
+    """One perspective map: a light's own frustum (a spotlight's), or one fitted to the
+    points (``whole``: see :meth:`ShadowMap._fitted`)."""
 
-    def __init__(self, owner, camera, objects):
-        super().__init__(owner, [_Perspective(owner, camera, objects)], owner.all_points)
+    def __init__(self, owner, camera, objects, whole=False):
+        super().__init__(owner, [_Perspective(owner, camera, objects)], owner.all_points, whole)
 
     def locate(self, points):
         return (None, *self.maps[0].project(points))
@@ -672,10 +722,7 @@ class _Cube(_View):
         #: the cube's centre relative to the owner's ``frame``, as the points are
         self.origin = origin
         centre = origin + owner.frame
-        # each face's target a power of two at least the centre's size along its axis: a unit
-        # step would vanish in the centre's rounding far from zero (the face looks exactly along it)
-        reach = np.exp2(np.ceil(np.log2(max(1.0, float(np.abs(centre).max())))))
-        faces = [_Perspective(owner, owner._camera(centre, reach * np.array(axis, float), up, 90.0), objects)
+        faces = [_Perspective(owner, owner._camera(centre, _reach(centre) * np.array(axis, float), up, 90.0), objects)
                  for axis, up in CUBE]
         rotation = np.array([f.camera.rotation for f in faces])                  # (6, 3, 3)
         assert np.array_equal(np.abs(rotation).sum(axis=2), np.ones((6, 3)))      # one +-1 per row
