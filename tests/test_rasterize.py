@@ -238,15 +238,20 @@ def test_row_spans_on_a_grid_agree_with_spans_for_any_number_of_rows():
     assert np.array_equal(gx0[k, t][order], x0) and np.array_equal(gx1[k, t][order], x1)
 
 
-def test_row_groups_hold_every_triangle_with_rows_once_and_within_its_size():
+def test_row_groups_hold_every_triangle_with_rows_once_and_as_many_rows_as_its_largest():
     rng = np.random.default_rng(7)
     count = rng.integers(0, 70, 500)
     for merge in (0, 300, 10 ** 6):
         groups = row_groups(count, merge=merge)
         members = np.concatenate([g for g, _ in groups])
         assert np.array_equal(np.sort(members), np.flatnonzero(count > 0))
-        assert all(np.all(count[g] <= rows) for g, rows in groups)
+        assert all(rows == count[g].max() for g, rows in groups)
+        extra = sum(len(g) * rows - count[g].sum() for g, rows in groups)      # empty rows drawn
+        print(f"merge {merge}: {len(groups)} groups, {extra} empty rows")
     assert len(row_groups(count, merge=10 ** 6)) == 1
+    # a size joins the next while that costs at most ``merge`` empty rows (here 1000 x 3)
+    assert [rows for _, rows in row_groups(np.array([6] * 1000 + [9] * 2), merge=3000)] == [9]
+    assert [rows for _, rows in row_groups(np.array([6] * 1000 + [9] * 2), merge=2999)] == [6, 9]
 
 
 def test_sort_by_y_orders_vertices_by_y_then_x():

@@ -89,25 +89,29 @@ def row_range(xy, height):
 def row_groups(count, merge=0):
     """Triangles grouped by their number of rows ``count`` (T,): [(indices, rows), ...].
 
-    A group's triangles have at most ``rows`` rows, a size in 1, 2, 3, 4, 6, 8, 12, ...;
-    triangles with no row are left out. A group takes in the next size's triangles
-    while that costs at most ``merge`` extra rows (fewer, larger groups).
+    Triangles are sorted into sizes 1, 2, 3, 4, 6, 8, 12, ... (the least size at least their
+    rows); a group is one or more consecutive sizes, and ``rows`` the most rows of its
+    triangles. Triangles with no row are left out. A group takes in the next size's
+    triangles while that costs at most ``merge`` extra rows (fewer, larger groups).
     """
     sizes = [0, 1, 2]
     while sizes[-1] < count.max(initial=0):
         sizes += [sizes[-1] * 3 // 2, sizes[-1] * 2]
     size = np.searchsorted(sizes, count)
     members = np.bincount(size, minlength=len(sizes))
-    final, pending = np.zeros(len(sizes), dtype=np.uint8), []
+    most = np.zeros(len(sizes), dtype=np.int64)             # the most rows of each size's triangles
+    np.maximum.at(most, size, count)
+    final, pending, rows = np.zeros(len(sizes), dtype=np.uint8), [], {}
     for g in range(1, len(sizes)):
         pending.append(g)
-        if g + 1 < len(sizes) and members[pending].sum() * (sizes[g + 1] - sizes[g]) <= merge:
+        high = int(most[pending].max())
+        if g + 1 < len(sizes) and members[pending].sum() * max(int(most[g + 1]) - high, 0) <= merge:
             continue
-        final[pending], pending = g, []
+        final[pending], rows[g], pending = g, high, []
     group = final[size]
     order = np.argsort(group, kind="stable")
     ends = np.cumsum(np.bincount(group, minlength=len(sizes)))
-    return [(order[ends[g - 1]:ends[g]], sizes[g]) for g in range(1, len(sizes)) if ends[g] > ends[g - 1]]
+    return [(order[ends[g - 1]:ends[g]], rows[g]) for g in range(1, len(sizes)) if ends[g] > ends[g - 1]]
 
 
 def row_spans(xy, rows, width, height):

@@ -46,17 +46,19 @@ LARGE_ROWS = 64
 TILED_PIXELS = 1 << 17
 #: Tile size in pixels of the tiled path and of its coarse depth.
 TILE_ROWS, TILE_COLUMNS = 16, 32
-#: Spans (triangles x rows) per chunk of small triangles (keeps the temporaries in cache).
-CHUNK_SLOTS = 1 << 15
-#: Small triangles of a few rows are drawn with the next size up while that adds at
-#: most this many (empty) rows: fewer, larger array operations.
+#: Spans (triangles x rows) per chunk of small triangles: the temporaries stay in the
+#: processor's last-level cache, and a chunk's fixed cost (some 60 array operations) is paid
+#: seldom.
+CHUNK_SLOTS = 1 << 17
+#: Small triangles of a few rows are drawn with the next size's while that adds at most
+#: this many (empty) rows: fewer, larger array operations.
 MERGE_ROWS = 1 << 13
 #: Fragment columns are drawn one step each while this many spans reach them.
 STEP_SPANS = 2048
 #: Pixels decoded together (keeps the decode in cache).
 DECODE_PIXELS = 1 << 16
 #: Tiles drawn together on the tiled path (keeps the temporaries in cache).
-TILES_PER_PART = 128
+TILES_PER_PART = 512
 
 
 def visible_triangles(scene, geometry):
