@@ -52,7 +52,7 @@ TILE_ROWS, TILE_COLUMNS = 16, 32
 CHUNK_SLOTS = 1 << 17
 #: Small triangles of a few rows are drawn with the next size's while that adds at most
 #: this many (empty) rows: fewer, larger array operations.
-MERGE_ROWS = 1 << 13
+MERGE_ROWS = 1 << 14
 #: Fragment columns are drawn one step each while this many spans reach them.
 STEP_SPANS = 2048
 #: Pixels decoded together (keeps the decode in cache).
