@@ -18,10 +18,10 @@ Views, for each light sample (``LightSamples.origin``; the light is never asked 
   towards their centroid (``map_fit``, the default), that one perspective map: a cube face
   turned to face them, at the cube's texel density, with one preparation and one window
   instead of up to six (points other than the render's are looked up in a cube);
-* else a cube of six 90-degree perspective maps around it. The outer ``k // 2 + 1`` texels on every side of a face
-  (``k`` the filter's width) lie beyond its 90 degrees, so a point is looked up in the
-  face of its dominant axis and all its taps lie in that face: a seam needs no
-  neighbouring face. A face's rotation is a signed permutation, so the points of every
+* else a cube of six 90-degree perspective maps around it. The outer ``k // 2 + 1``
+  texels on every side of a face (``k`` the filter's width) lie beyond its 90 degrees, so
+  a point is looked up in the face of its dominant axis and all its taps lie in that face:
+  a seam needs no neighbouring face. A face's rotation is a signed permutation, so the points of every
   face are placed in their faces together. A face is drawn when a point first needs it;
 * of a perspective map (a cube face, a spotlight's frustum) only the window is drawn that
   the taps of the render's visible points reach (texel for texel what the whole map holds
@@ -336,7 +336,7 @@ class ShadowMap:
             return None
         eye = where + self.frame
         up = np.eye(3)[np.argmin(np.abs(forward))]
-        view = _Frustum(self, self._camera(eye, forward / length * _reach(eye), up, 90.0), objects, whole=True)
+        view = _Frustum(self, self._camera(eye, forward / length * _reach(eye), up, 90.0), objects, trial=True)
         return view if view.holds_hint else None
 
     def _camera(self, eye, forward, up, fov) -> Camera:
@@ -415,22 +415,22 @@ class _View:
     in ``flat``), so that a block of them is tested without being placed again; each map is
     drawn when a point is first looked up in it."""
 
-    def __init__(self, owner, maps, hint=None, whole=False):
+    def __init__(self, owner, maps, hint=None, trial=False):
         self.owner, self.maps, self.placed = owner, maps, None
         taps, clipped, lost = [], False, False
         if hint is not None and len(hint):
             for rows in block_rows(len(hint)):              # in blocks: the temporaries stay in cache
                 taps.append(self._taps(hint[rows]))
                 lost |= not taps[-1][5].all()
-                for m, (box, inside) in self._reach(*taps[-1][:3], taps[-1][5]).items():
+                for m, (box, whole) in self._reach(*taps[-1][:3], taps[-1][5]).items():
                     maps[m].widen(box)
-                    clipped |= not inside
-                if whole and (lost or clipped):
+                    clipped |= not whole
+                if trial and (lost or clipped):
                     break
         #: whether every point of the hint, and each of its taps, lies in a map
         self.holds_hint = not (lost or clipped)
-        if whole and not self.holds_hint:
-            return
+        if trial and not self.holds_hint:
+            return                                          # given up: the owner takes another view
         self._lay_out()
         if taps and not clipped:
             self.placed = self._place(taps)
@@ -703,10 +703,11 @@ def _union(*windows):
 
 class _Frustum(_View):
     """One perspective map: a light's own frustum (a spotlight's), or one fitted to the
-    points (``whole``: see :meth:`ShadowMap._fitted`)."""
+    points (``trial``: given up at the first block of them it does not hold; see
+    :meth:`ShadowMap._fitted`)."""
 
-    def __init__(self, owner, camera, objects, whole=False):
-        super().__init__(owner, [_Perspective(owner, camera, objects)], owner.all_points, whole)
+    def __init__(self, owner, camera, objects, trial=False):
+        super().__init__(owner, [_Perspective(owner, camera, objects)], owner.all_points, trial)
 
     def locate(self, points):
         return (None, *self.maps[0].project(points))
@@ -722,7 +723,8 @@ class _Cube(_View):
         #: the cube's centre relative to the owner's ``frame``, as the points are
         self.origin = origin
         centre = origin + owner.frame
-        faces = [_Perspective(owner, owner._camera(centre, _reach(centre) * np.array(axis, float), up, 90.0), objects)
+        reach = _reach(centre)
+        faces = [_Perspective(owner, owner._camera(centre, reach * np.array(axis, float), up, 90.0), objects)
                  for axis, up in CUBE]
         rotation = np.array([f.camera.rotation for f in faces])                  # (6, 3, 3)
         assert np.array_equal(np.abs(rotation).sum(axis=2), np.ones((6, 3)))      # one +-1 per row
