@@ -183,14 +183,21 @@ def convex(vertices, faces, tolerance=1e-9) -> bool:
     return True
 
 
+def welded(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
+    """The faces (M, 3) as indices into the vertex positions welded (rounded to 9 decimals),
+    and for each welded position one vertex of ``vertices`` there: faces that share a corner
+    share its index even where each face has a copy of its own (a faceted mesh)."""
+    _, first, weld = np.unique(np.round(vertices, 9), axis=0, return_index=True, return_inverse=True)
+    return weld.reshape(-1)[faces], first
+
+
 def _is_closed(vertices, faces) -> bool:
     """True when, vertices welded by position, each directed edge occurs once and its twin once."""
-    _, weld = np.unique(np.round(vertices, 9), axis=0, return_inverse=True)
-    f = weld.reshape(-1)[faces]
+    f, first = welded(vertices, faces)
     directed = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
     if np.any(directed[:, 0] == directed[:, 1]):
         return False
-    n = int(weld.max()) + 1
+    n = len(first)
     keys = directed[:, 0] * n + directed[:, 1]
     twins = directed[:, 1] * n + directed[:, 0]
     unique_keys, counts = np.unique(keys, return_counts=True)

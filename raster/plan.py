@@ -53,6 +53,7 @@ from . import hsr as hsr_methods
 from . import shading as shading_modes
 from . import shadows as shadow_methods
 from .errors import SceneError
+from .mesh import welded
 from .scene import Scene, is_transparent
 
 #: Shadow-map settings the candidates try: resolutions at the default bias, a bias too
@@ -213,9 +214,11 @@ def _plane(mesh):
 
 def _no_concave_edge(mesh) -> bool:
     """A closed mesh none of whose edges is concave: the far vertex of each face lies behind
-    (or on) the plane of the face across the edge from it. O(F log F), unlike a test of
-    every vertex against every face."""
-    faces, v = mesh.faces, mesh.vertices
+    (or on) the plane of the face across the edge from it, the faces' corners welded by
+    position (a faceted mesh gives each face its own). O(F log F), unlike a test of every
+    vertex against every face."""
+    faces, first = welded(mesh.vertices, mesh.faces)
+    v = mesh.vertices[first]
     edges = np.stack([faces, np.roll(faces, -1, axis=1)], axis=-1).reshape(-1, 2)
     far = np.roll(faces, 1, axis=1).reshape(-1)
     face = np.repeat(np.arange(len(faces)), 3)

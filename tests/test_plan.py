@@ -81,7 +81,10 @@ def test_a_concave_closed_mesh_can_shadow_itself_and_a_convex_one_cannot():
     l_shape = raster.mesh.Mesh(*_l_prism())
     convex = raster.mesh.box((0, 0, 0), (1, 2, 3))
     sphere = raster.mesh.sphere((0, 0, 0), 1)
-    objects = [raster.Object(n, m) for n, m in (("l", l_shape), ("box", convex), ("ball", sphere))]
+    meshes = [("l", l_shape), ("box", convex), ("ball", sphere)]
+    # faceted (each face its own corners, as `smooth = false` loads a mesh): the same answers
+    meshes += [(name + " faceted", mesh.faceted()) for name, mesh in meshes]
+    objects = [raster.Object(n, m) for n, m in meshes]
     for obj in objects:
         assert obj.mesh.closed
     cam = raster.Camera((0, 0, 20), (0, 0, 0), (0, 1, 0), 40, (16, 16))
