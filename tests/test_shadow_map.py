@@ -400,6 +400,30 @@ def test_points_facing_away_from_the_light_are_not_marked(mitsuba_reference):
     assert np.all(img.shadow[away, 0] == 0) and np.all(ref.shadow[away, 0] == 0)
 
 
+@pytest.mark.parametrize("per_sample", [False, True])
+def test_points_past_a_smooth_spheres_terminator_are_in_its_shadow(per_sample, mitsuba_reference):
+    """Past the terminator of a smooth sphere the interpolated normal still faces the light
+    but the face does not: the light's back-face test hides the face, Mitsuba's shadow ray
+    starts inside the sphere's silhouette, and both mark it blocked. The map, drawn without
+    that face, would hold the floor behind it there. ``per_sample``: the same through the
+    table an area light's samples are tested by (two coincident bulbs)."""
+    scene = _scene("spheres")
+    light = scene.lights[0]
+    if per_sample:
+        scene = scene.replace(lights=[_TwoBulbs(light.position, light.position, light.intensity, False)]
+                              + list(scene.lights[1:]))
+    ref = mitsuba_reference(_scene("spheres"), shadows=True)
+    img = raster.render(scene, shadows="map")
+    to_light = _to_light(light, ref.position)
+    geometric = np.einsum("...j,...j->...", _geometric_normals(scene, ref), to_light)
+    shading = np.einsum("...j,...j->...", img.normal, to_light)
+    band = (img.object_id == ref.object_id) & (ref.object_id >= 0) & (geometric <= 0) & (shading > 0)
+    print(f"{band.sum()} pixels past the terminator; blocked for Mitsuba {(ref.shadow[band, 0] == 1).sum()}, "
+          f"for the map {(img.shadow[band, 0] == 1).sum()}")
+    assert band.sum() > 50
+    assert np.all(ref.shadow[band, 0] == 1) and np.all(img.shadow[band, 0] == 1)
+
+
 def test_transparent_occluders_cast_opaque_shadows_with_a_warning():
     scene = _scene("shadow_box")
     box = [o.name for o in scene.objects].index("box")

@@ -87,8 +87,12 @@ without it, or where it is too large the lost shadow of peter-panning),
 ``shadow_map_transparent``.
 
 Points whose shading normal faces away from the light (N.L <= 0, the normal the shading
-mode lights with) are not marked: the model leaves them unlit anyway. Points outside a
-map (beyond a frustum) or nearer the light than its near plane are not blocked.
+mode lights with) are not marked: the model leaves them unlit anyway. Points of a closed
+object whose shading normal faces the light but whose geometric normal does not (the band
+past the terminator of a smooth surface) are blocked without a look-up: the light's own
+back-face test hides their face (a segment from the light reaches them from inside the
+object), and the map, drawn without that face, holds whatever lies behind it. Points
+outside a map (beyond a frustum) or nearer the light than its near plane are not blocked.
 """
 
 from __future__ import annotations
@@ -164,6 +168,8 @@ class ShadowMap:
         #: (3, G) float32 geometric normals of the source triangles, on the side the camera sees.
         seen = geometry.face_normal * np.where(geometry.backfacing, -1.0, 1.0)[:, None]
         self.seen_normal = np.ascontiguousarray(seen.T, dtype=np.float32)
+        #: (G,) bool: the source triangle is of a closed object (one-sided)
+        self.closed = ~geometry.triangles.two_sided
         self.diagonal = max(scene.triangles.diagonal, 1e-300)
         self.frustums = [light.shadow_frustum() for light in scene.lights]
         self._views = {}
@@ -210,34 +216,39 @@ class ShadowMap:
             if self._tables[light_index] is not None:
                 return self._tabled(self._tables[light_index], samples, hint_rows, normal)
         seen = take_columns(self.seen_normal, points.source)
+        closed = np.take(self.closed, points.source)
         position = points.position
         out = np.empty((samples.count, len(points)), dtype=np.float32)
         for s in range(samples.count):
             direction = samples.direction[s]
             facing = dot(direction, normal) > 0
-            texels = self._bias_texels(direction, seen)
+            texels, away = self._bias_texels(direction, seen)
+            hidden = facing & away & closed
+            facing &= ~hidden
             for view, rows in self._groups(light_index, samples, s, fit=hint_rows is not None):
                 if rows is None:
                     out[s] = self._fraction(*view.counts(position, texels, facing, hint_rows))
                 else:
                     out[s, rows] = self._fraction(*view.counts(position[rows], texels[rows], facing[rows]))
+            np.copyto(out[s], 1, where=hidden)
         return out
 
     def _bias_texels(self, direction, seen):
         """The bias in texels (n,) of points whose geometric normals are ``seen`` (3, n), towards
-        the light along ``direction`` (n, 3)."""
+        the light along ``direction`` (n, 3), and (n,) whether the normal faces away from it."""
         cos = direction[:, 0] * seen[0]
         cos += direction[:, 1] * seen[1]
         cos += direction[:, 2] * seen[2]
+        away = ~(cos > 0)
         tan = np.maximum(1 - cos * cos, 0)
         np.sqrt(tan, out=tan)
         with np.errstate(over="ignore"):                        # clamped below
             tan /= np.maximum(cos, np.finfo(cos.dtype).tiny)
-        np.copyto(tan, MAX_SLOPE, where=~(cos > 0))             # facing away: MAX_SLOPE
+        np.copyto(tan, MAX_SLOPE, where=away)                   # facing away: MAX_SLOPE
         np.minimum(tan, MAX_SLOPE, out=tan)
         tan *= self.slope_bias * (1 + (self.filter - 1) / 2)
         tan += self.bias
-        return tan
+        return tan, away
 
     def _fraction(self, count, biased):
         """The blocked fraction of points with ``count`` of their k x k taps blocked (and ``biased``
@@ -258,28 +269,33 @@ class ShadowMap:
     def _table(self, light_index):
         """(S, n) uint8 blocked taps and taps the bias decided, at every point of ``all_points`` that
         lies in a map, for each sample of light ``light_index`` (points facing the light or not:
-        the look-up masks them). The biases first, from the light's own samples; then sample by
+        the look-up masks them; points of closed objects whose geometric normal faces away from
+        the sample have every tap blocked, untested). The biases first, from the light's own samples; then sample by
         sample, its maps drawn, every point tested and the maps let go: one sample's maps are
         kept at a time, not every sample's. None for a light whose samples' origins differ from
         point to point (its points are grouped by origin at each look-up instead)."""
         hint, light = self.all_points, self.scene.lights[light_index]
-        seen = take_columns(self.seen_normal, self._hint_sources())
-        texels, origins = None, None
+        sources = self._hint_sources()
+        seen, closed = take_columns(self.seen_normal, sources), np.take(self.closed, sources)
+        texels, tested, origins = None, None, None
         for rows in block_rows(len(hint)):
             samples = light.samples(hint[rows], self.frame)
             if samples.origin.shape[1] != 1 and np.ptp(samples.origin, axis=1).any():
                 return None
             if texels is None:
                 texels, origins = np.empty((samples.count, len(hint)), dtype=np.float32), samples.origin[:, 0]
+                tested = np.empty(texels.shape, dtype=bool)
             for s in range(samples.count):
-                texels[s, rows] = self._bias_texels(samples.direction[s], seen[:, rows])
+                texels[s, rows], away = self._bias_texels(samples.direction[s], seen[:, rows])
+                tested[s, rows] = ~(away & closed[rows])
         counts = np.zeros((len(origins), len(hint)), dtype=np.uint8)
         biased = np.zeros_like(counts)
         for s, origin in enumerate(origins):
             view = self._view(light_index, np.asarray(origin, dtype=np.float64))
             for rows in block_rows(len(hint)):
-                counts[s, rows], biased[s, rows] = view.counts(hint[rows], texels[s, rows], None, rows)
+                counts[s, rows], biased[s, rows] = view.counts(hint[rows], texels[s, rows], tested[s, rows], rows)
             view.release()
+        counts[~tested] = self.filter * self.filter           # hidden from the light: every tap blocked
         return counts, biased
 
     def _hint_sources(self) -> np.ndarray:
