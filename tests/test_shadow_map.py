@@ -195,6 +195,19 @@ def test_cube_map_seams_show_no_error(k, mitsuba_reference):
     assert np.all(img.shadow[inner, 0] == 1)                   # every tap of a shadowed point is shadowed
 
 
+def test_lights_almost_touching_a_floor_cast_no_acne_on_it(mitsuba_reference):
+    """near_light's two lights hang 0.01 above a floor: most of it is lit within a degree of
+    grazing (tan(theta) up to 200), where the slope term must keep growing. With it held
+    at tan(theta) <= 10 the maps blackened 12 % and 26 % of the floor (false shadow)."""
+    scene = raster.load_scene(SCENE_DIR / "near_light.toml")
+    ref = mitsuba_reference(scene, shadows=True)
+    img = raster.render(scene, shadows="map")
+    for light in range(2):
+        c = _compare(scene, img, ref, light)
+        print(_line(f"near_light, light {light}", c))
+        assert c["pixels"] > 4000 and c["false"] == 0
+
+
 def test_percentage_closer_filtering_gives_fractions_in_0_1_at_the_boundary(mitsuba_reference):
     scene = _scene("slats")
     ref = mitsuba_reference(scene, shadows=True)

@@ -110,9 +110,9 @@ from ..geometry import prepare
 from ..hsr.zbuffer import depth_keys
 from ..surface import block_rows, positions
 
-#: The largest tan(theta) of the slope term (theta about 84 degrees); points whose geometric
-#: normal faces away from the light get it too.
-MAX_SLOPE = 10.0
+#: The largest tan(theta) of the slope term (theta about 89.4 degrees: a floor lit from just
+#: above it needs that much); points whose geometric normal faces away from the light get it too.
+MAX_SLOPE = 100.0
 #: The largest depth biases, in texels (far beyond any depth a map holds; float32 keeps them).
 MAX_BIAS = 1e6
 #: Near plane of the light's perspective views, relative to the scene's bounding-box diagonal.
