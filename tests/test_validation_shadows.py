@@ -32,8 +32,9 @@ def _hand_made():
     theirs = np.zeros((h, w))
     theirs[:, :4] = 1.0
     ref = SimpleNamespace(object_id=np.zeros((h, w), dtype=np.int32), face=np.zeros((h, w), dtype=np.int32),
-                          position=np.zeros((h, w, 3)), shadow=theirs[..., None])
+                          position=np.zeros((h, w, 3)), shadow=theirs[..., None], lights=np.ones((h, w, 1, 3)))
     ref.object_id[0, 0], ref.face[0, 0] = 1, 4           # the box's bottom: faces away from the light
+    ref.lights[2, 6] = 0                                  # the light sends nothing there (beyond a cone)
     ref.object_id[4, 7] = -1                              # background
     ours = theirs.copy()
     ours[2, 4] = 1.0       # false shadow beside Mitsuba's edge: a tie
@@ -50,21 +51,22 @@ def test_hand_made_masks_give_agreement_iou_and_each_disagreement_classified():
     image, ref = _hand_made()
     (entry,) = shadow_regions(_masks_scene(), image, ref, "volume")
     print({k: v for k, v in entry.items() if k != "kind"})
-    # 40 pixels less one facing away, one background and one where the objects differ.
-    assert entry["available"] and entry["pixels"] == 37
+    # 40 pixels less one facing away, one the light sends nothing to, one background and one
+    # where the objects differ.
+    assert entry["available"] and entry["pixels"] == 36
     assert entry["disagreements"] == 5 and entry["boundary_ties"] == 2 and entry["errors"] == 3
     assert entry["false_shadow"] == {"ties": 1, "errors": 2}
     assert entry["missed_shadow"] == {"ties": 1, "errors": 1}
-    assert entry["agreement"] == pytest.approx(32 / 37)
-    assert entry["determinate_agreement"] == pytest.approx(32 / 35)
+    assert entry["agreement"] == pytest.approx(31 / 36)
+    assert entry["determinate_agreement"] == pytest.approx(31 / 34)
     # In shadow: Mitsuba 19 compared pixels, the raster 21; 18 shared, 22 in either.
     assert entry["iou"] == pytest.approx(18 / 22)
     assert entry["mitsuba_fraction"] == pytest.approx(20 / 39)
     assert entry["max_difference"] == 1.0
-    kind = [SHADOW_KINDS[k] for k in entry["kind"][[2, 0, 3, 1, 4, 0, 3, 4, 1], [4, 7, 7, 3, 0, 0, 6, 7, 6]]]
+    kind = [SHADOW_KINDS[k] for k in entry["kind"][[2, 0, 3, 1, 4, 0, 3, 4, 1, 2], [4, 7, 7, 3, 0, 0, 6, 7, 6, 6]]]
     assert kind == ["false shadow, boundary tie", "false shadow, error", "false shadow, error",
                     "missed shadow, boundary tie", "missed shadow, error", "not compared", "not compared",
-                    "not compared", "lit in both"]
+                    "not compared", "lit in both", "not compared"]
 
 
 def test_without_raster_shadows_the_comparison_is_marked_not_available():

@@ -8,8 +8,8 @@ Three comparisons and a full-image one:
   (see :mod:`validation.metrics`); the threshold applies to the determinate agreement
   (ties and conventions left out: what geometry does not decide) and there must be no
   error;
-* shadow regions: per light, on the visible points that face it, the raster's blocked
-  fractions against Mitsuba's shadow rays: agreement, IoU of the shadowed sets, and each
+* shadow regions: per light, on the visible points that face it and that it sends light
+  to, the raster's blocked fractions against Mitsuba's shadow rays: agreement, IoU of the shadowed sets, and each
   disagreement a false or missed shadow, a boundary tie (within a pixel of Mitsuba's
   shadow edge) or an error; the determinate agreement (ties left out) must reach
   ``shadow_agreement`` and, for ``shadows="volume"`` (exact for polygons), there must be

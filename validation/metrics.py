@@ -27,8 +27,10 @@ Conventions
 * *Near an id edge*: some pixel of the 3 x 3 neighbourhood shows another object in
   either image.
 * Shadow regions are compared per light on the visible points that face it by their
-  geometric normal (turned to the eye on two-sided surfaces) where both images see the
-  same object. Blocked fractions within :data:`SHADOW_TOLERANCE` agree; a point is *in
+  geometric normal (turned to the eye on two-sided surfaces) and that it sends light to
+  (its reference contribution is not zero: not outside a spotlight's cone or flaps, where
+  a shadow cannot be seen and a spotlight's shadow map has no view) where both images see
+  the same object. Blocked fractions within :data:`SHADOW_TOLERANCE` agree; a point is *in
   shadow* when its fraction exceeds it. A disagreement is a *false shadow* (the raster
   blocks more) or a *missed shadow* (less), and a *boundary tie* when it lies within a
   pixel of the reference's shadow edge (some covered pixel of its 3 x 3 neighbourhood has
@@ -281,7 +283,7 @@ def shadow_regions(scene, image, ref, raster_shadows: str) -> list[dict]:
             result.append(entry)
             continue
         ours = image.shadow[..., i].astype(np.float64)
-        compared = same & (cos[..., i] > 0)
+        compared = same & (cos[..., i] > 0) & np.any(ref.lights[..., i, :] > 0, axis=-1)
         differ = compared & (np.abs(ours - theirs) > SHADOW_TOLERANCE)
         false, tie = differ & (ours > theirs), differ & shadow_edge(theirs, covered)
         a, b = compared & (ours > SHADOW_TOLERANCE), compared & (theirs > SHADOW_TOLERANCE)
