@@ -223,13 +223,13 @@ class ShadowMap:
             direction = samples.direction[s]
             facing = dot(direction, normal) > 0
             texels, away = self._bias_texels(direction, seen)
-            hidden = facing & away & closed
-            facing &= ~hidden
+            hidden = facing & away & closed             # its face hidden by the light's back-face test
+            tested = facing & ~hidden
             for view, rows in self._groups(light_index, samples, s, fit=hint_rows is not None):
                 if rows is None:
-                    out[s] = self._fraction(*view.counts(position, texels, facing, hint_rows))
+                    out[s] = self._fraction(*view.counts(position, texels, tested, hint_rows))
                 else:
-                    out[s, rows] = self._fraction(*view.counts(position[rows], texels[rows], facing[rows]))
+                    out[s, rows] = self._fraction(*view.counts(position[rows], texels[rows], tested[rows]))
             np.copyto(out[s], 1, where=hidden)
         return out
 
