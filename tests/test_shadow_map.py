@@ -369,7 +369,8 @@ def test_a_light_that_offers_a_frustum_gets_one_perspective_map(mitsuba_referenc
 
 
 @pytest.mark.parametrize("name, light", [("eye_in_shadow", 0), ("spheres", 0), ("nonconvex", 0)])
-def test_a_point_light_whose_points_fit_one_view_gets_one_map_that_meets_the_default_bar(name, light, mitsuba_reference):
+def test_a_point_light_whose_points_fit_one_view_gets_one_map_that_meets_the_default_bar(name, light,
+                                                                                         mitsuba_reference):
     """The visible points all lie within a 90-degree view of the light: one map turned
     towards them replaces the cube's faces, with fewer texels, and meets the default bar
     against the shadow rays (the cube, printed beside it, has its texels finer towards its
