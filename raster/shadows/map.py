@@ -21,8 +21,9 @@ Views, for each light sample (``LightSamples.origin``; the light is never asked 
 * else a cube of six 90-degree perspective maps around it. The outer ``k // 2 + 1``
   texels on every side of a face (``k`` the filter's width) lie beyond its 90 degrees, so
   a point is looked up in the face of its dominant axis and all its taps lie in that face:
-  a seam needs no neighbouring face. A face's rotation is a signed permutation, so the points of every
-  face are placed in their faces together. A face is drawn when a point first needs it;
+  a seam needs no neighbouring face. A face's rotation is a signed permutation, so the
+  points of every face are placed in their faces together. A face is drawn when a point
+  first needs it;
 * of a perspective map (a cube face, a spotlight's frustum) only the window is drawn that
   the taps of the render's visible points reach (texel for texel what the whole map holds
   there), widened should another point ask; objects whose bounding sphere lies beyond the
@@ -215,15 +216,14 @@ class ShadowMap:
                 self._tables[light_index] = self._table(light_index)
             if self._tables[light_index] is not None:
                 return self._tabled(self._tables[light_index], samples, hint_rows, normal)
-        seen = take_columns(self.seen_normal, points.source)
-        closed = np.take(self.closed, points.source)
+        seen, closed = take_columns(self.seen_normal, points.source), np.take(self.closed, points.source)
         position = points.position
         out = np.empty((samples.count, len(points)), dtype=np.float32)
         for s in range(samples.count):
             direction = samples.direction[s]
             facing = dot(direction, normal) > 0
-            texels, away = self._bias_texels(direction, seen)
-            hidden = facing & away & closed             # its face hidden by the light's back-face test
+            texels, hidden = self._bias_texels(direction, seen, closed)
+            hidden &= facing
             tested = facing & ~hidden
             for view, rows in self._groups(light_index, samples, s, fit=hint_rows is not None):
                 if rows is None:
@@ -233,9 +233,10 @@ class ShadowMap:
             np.copyto(out[s], 1, where=hidden)
         return out
 
-    def _bias_texels(self, direction, seen):
+    def _bias_texels(self, direction, seen, closed):
         """The bias in texels (n,) of points whose geometric normals are ``seen`` (3, n), towards
-        the light along ``direction`` (n, 3), and (n,) whether the normal faces away from it."""
+        the light along ``direction`` (n, 3), and (n,) whether the light's back-face test hides
+        the point's face: on a ``closed`` (n,) object, the normal faces away from the light."""
         cos = direction[:, 0] * seen[0]
         cos += direction[:, 1] * seen[1]
         cos += direction[:, 2] * seen[2]
@@ -248,7 +249,7 @@ class ShadowMap:
         np.minimum(tan, MAX_SLOPE, out=tan)
         tan *= self.slope_bias * (1 + (self.filter - 1) / 2)
         tan += self.bias
-        return tan, away
+        return tan, away & closed
 
     def _fraction(self, count, biased):
         """The blocked fraction of points with ``count`` of their k x k taps blocked (and ``biased``
@@ -270,10 +271,11 @@ class ShadowMap:
         """(S, n) uint8 blocked taps and taps the bias decided, at every point of ``all_points`` that
         lies in a map, for each sample of light ``light_index`` (points facing the light or not:
         the look-up masks them; points of closed objects whose geometric normal faces away from
-        the sample have every tap blocked, untested). The biases first, from the light's own samples; then sample by
-        sample, its maps drawn, every point tested and the maps let go: one sample's maps are
-        kept at a time, not every sample's. None for a light whose samples' origins differ from
-        point to point (its points are grouped by origin at each look-up instead)."""
+        the sample have every tap blocked, untested). The biases first, from the light's own
+        samples; then sample by sample, its maps drawn, every point tested and the maps let go:
+        one sample's maps are kept at a time, not every sample's. None for a light whose
+        samples' origins differ from point to point (its points are grouped by origin at each
+        look-up instead)."""
         hint, light = self.all_points, self.scene.lights[light_index]
         sources = self._hint_sources()
         seen, closed = take_columns(self.seen_normal, sources), np.take(self.closed, sources)
@@ -286,8 +288,8 @@ class ShadowMap:
                 texels, origins = np.empty((samples.count, len(hint)), dtype=np.float32), samples.origin[:, 0]
                 tested = np.empty(texels.shape, dtype=bool)
             for s in range(samples.count):
-                texels[s, rows], away = self._bias_texels(samples.direction[s], seen[:, rows])
-                tested[s, rows] = ~(away & closed[rows])
+                texels[s, rows], hidden = self._bias_texels(samples.direction[s], seen[:, rows], closed[rows])
+                tested[s, rows] = ~hidden
         counts = np.zeros((len(origins), len(hint)), dtype=np.uint8)
         biased = np.zeros_like(counts)
         for s, origin in enumerate(origins):
