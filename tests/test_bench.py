@@ -200,6 +200,22 @@ def test_large_triangles_over_few_pixels_take_the_small_path_with_the_same_keys(
     assert zbuffer.depth_keys(xy, depth, width, height).stats["large_triangles"] == 0
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_small_triangles_drawn_row_after_row_give_the_grids_keys(seed, monkeypatch):
+    width, height = 120, 96
+    rng = np.random.default_rng(seed)
+    xy, depth = random_scene(seed, 300, width, height, large=0.0)
+    xy[:40] = xy[:40, :1] + (xy[:40] - xy[:40, :1]) * rng.uniform(2, 6, (40, 1, 1))   # a few taller ones
+    keys = {}
+    for padded in (np.inf, 0.0):                       # inf: every group on a grid; 0: all row after row
+        monkeypatch.setattr(zbuffer, "PADDED", padded)
+        keys[padded] = zbuffer.depth_keys(xy, depth, width, height).keys.copy()
+    assert np.array_equal(keys[0.0], keys[np.inf])
+    ids, _, close = reference(xy, depth, width, height)
+    got = zbuffer.resolve(xy, depth, width, height)
+    assert np.array_equal(got[~close], ids[~close])
+
+
 def test_resolve_rejects_malformed_input():
     with pytest.raises(raster.SceneError, match="xy"):
         zbuffer.resolve(np.zeros((3, 2)), np.ones((3, 3)), 8, 8)

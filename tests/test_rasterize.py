@@ -9,7 +9,8 @@ evaluation of the rule as written in the module docstring, not from the code und
 import numpy as np
 import pytest
 
-from raster.hsr.rasterize import edge_x, fragments, row_groups, row_range, row_spans, sort_by_y, spans
+from raster.hsr.rasterize import (edge_x, fragments, row_groups, row_range, row_spans, sort_by_y, spans,
+                                  triangle_rows)
 
 W, H = 48, 40
 
@@ -236,6 +237,26 @@ def test_row_spans_on_a_grid_agree_with_spans_for_any_number_of_rows():
     order = np.lexsort((k, t))
     assert np.array_equal(t[order], tri) and np.array_equal(start[t[order]] + k[order], row)
     assert np.array_equal(gx0[k, t][order], x0) and np.array_equal(gx1[k, t][order], x1)
+
+
+@pytest.mark.parametrize("kind", ["quarter", "thin"])
+def test_triangle_rows_are_the_grids_spans_bit_for_bit_without_its_padding(kind):
+    rng = np.random.default_rng(8)
+    if kind == "quarter":                              # crossings on pixel centres, flat tops and bottoms
+        xy = quarter(rng, (60, 3, 2), -6, 54)
+    else:                                              # slivers: nearly collinear
+        base = rng.uniform(0, 48, (60, 1, 2))
+        xy = base + rng.uniform(-20, 20, (60, 1, 2)) * np.array([0, 0.5, 1.0])[None, :, None]
+        xy[:, 1] += rng.uniform(-0.3, 0.3, (60, 2))
+    first, last = row_range(xy, H)
+    some = np.flatnonzero(last > first)
+    xy, first, rows = xy[some], first[some], (last - first)[some]
+    triangle, row, x0, x1 = triangle_rows(xy, first, rows, W)
+    assert np.array_equal(triangle, np.repeat(np.arange(len(xy)), rows))
+    k = row - first[triangle]
+    assert np.all((k >= 0) & (k < rows[triangle]))
+    _, gx0, gx1 = row_spans(xy, int(rows.max()), W, H)
+    assert np.array_equal(x0, gx0[k, triangle]) and np.array_equal(x1, gx1[k, triangle])
 
 
 def test_row_groups_hold_every_triangle_with_rows_once_and_as_many_rows_as_its_largest():

@@ -94,24 +94,29 @@ def row_groups(count, merge=0):
     triangles. Triangles with no row are left out. A group takes in the next size's
     triangles while that costs at most ``merge`` extra rows (fewer, larger groups).
     """
+    per_count = np.bincount(count).tolist()                # triangles with each number of rows
     sizes = [0, 1, 2]
-    while sizes[-1] < count.max(initial=0):
+    while sizes[-1] < len(per_count) - 1:
         sizes += [sizes[-1] * 3 // 2, sizes[-1] * 2]
-    size = np.searchsorted(sizes, count)
-    members = np.bincount(size, minlength=len(sizes))
-    most = np.zeros(len(sizes), dtype=np.int64)             # the most rows of each size's triangles
-    np.maximum.at(most, size, count)
-    final, pending, rows = np.zeros(len(sizes), dtype=np.uint8), [], {}
+    members, most = [0] * len(sizes), [0] * len(sizes)      # per size: its triangles, their most rows
+    for g in range(1, len(sizes)):
+        for rows in range(sizes[g - 1] + 1, min(sizes[g], len(per_count) - 1) + 1):
+            if per_count[rows]:
+                members[g], most[g] = members[g] + per_count[rows], rows
+    final, pending, rows_of = [0] * len(sizes), [], {}
     for g in range(1, len(sizes)):
         pending.append(g)
-        high = int(most[pending].max())
-        if g + 1 < len(sizes) and members[pending].sum() * max(int(most[g + 1]) - high, 0) <= merge:
+        high = max(most[p] for p in pending)
+        if g + 1 < len(sizes) and sum(members[p] for p in pending) * max(most[g + 1] - high, 0) <= merge:
             continue
-        final[pending], rows[g], pending = g, high, []
-    group = final[size]
+        for p in pending:
+            final[p] = g
+        rows_of[g], pending = high, []
+    group_of_count = np.take(np.array(final, dtype=np.uint8), np.searchsorted(sizes, np.arange(len(per_count))))
+    group = np.take(group_of_count, count)
     order = np.argsort(group, kind="stable")
     ends = np.cumsum(np.bincount(group, minlength=len(sizes)))
-    return [(order[ends[g - 1]:ends[g]], rows[g]) for g in range(1, len(sizes)) if ends[g] > ends[g - 1]]
+    return [(order[ends[g - 1]:ends[g]], rows_of[g]) for g in range(1, len(sizes)) if ends[g] > ends[g - 1]]
 
 
 def row_spans(xy, rows, width, height):
@@ -160,6 +165,48 @@ def row_spans(xy, rows, width, height):
     x1 *= inside
     x1 += x0
     return first, x0, x1
+
+
+def triangle_rows(xy, first, rows, width):
+    """The span of every row of each triangle, the triangles one after another (no padding).
+
+    Parameters
+    ----------
+    xy : (T, 3, 2) image coordinates (pixels, y down).
+    first, rows : (T,) int64 each triangle's first row and its number of rows (see
+        :func:`row_range`, at least one each).
+    width : image width; columns outside it are dropped.
+
+    Returns
+    -------
+    triangle, row, x0, x1 : (R,) int64, R = ``rows.sum()``, by triangle then row: the
+        triangle (index into ``xy``), the row, the first and one-past-the-last covered
+        column (x1 = x0 where no pixel centre of the row is covered).
+
+    The crossings of :func:`row_spans`, bit for bit, without its rows past a triangle's end.
+    """
+    xa, ya, xm, ym, xb, yb = sorted_vertices(xy)
+    n = len(xa)
+    triangle = np.repeat(np.arange(n), rows)
+    row = np.repeat(first - (np.cumsum(rows) - rows), rows)
+    row += np.arange(len(triangle))
+    yc = row + 0.5                                          # row centres, exact
+    with np.errstate(divide="ignore", invalid="ignore"):   # flat edges
+        # The short edge: the upper one above the middle vertex, the lower one below.
+        origin_y, origin_x = np.concatenate([ya, ym]), np.concatenate([xa, xm])
+        slope = np.concatenate([edge_slope(xa, ya, xm, ym), edge_slope(xm, ym, xb, yb)])
+        short = np.where(yc < np.take(ym, triangle, mode="clip"), triangle, triangle + n)
+        x_long = yc - np.take(ya, triangle, mode="clip")
+        x_long *= np.take(edge_slope(xa, ya, xb, yb), triangle, mode="clip")
+        x_long += np.take(xa, triangle, mode="clip")
+        yc -= np.take(origin_y, short, mode="clip")
+        yc *= np.take(slope, short, mode="clip")
+        yc += np.take(origin_x, short, mode="clip")
+        sides = np.empty((2, len(yc)))
+        np.minimum(x_long, yc, out=sides[0])
+        np.maximum(x_long, yc, out=sides[1])
+        x0, x1 = first_centre(sides, width)
+    return triangle, row, x0, x1
 
 
 def spans(xy, width, height):

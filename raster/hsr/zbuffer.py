@@ -19,9 +19,9 @@ Two paths, one arithmetic (the same spans, depths and keys, so the same result):
   densely on the tile. A skipped fragment would have lost the depth test, so the result
   is exact;
 - then the small triangles, grouped by their number of rows and drawn in chunks that
-  fit the processor's cache: the spans of a chunk on one dense (row, triangle) grid,
-  then the fragments column by column, ``np.minimum.at`` keeping the smallest key per
-  pixel.
+  fit the processor's cache: the spans of a chunk on one dense (row, triangle) grid (or
+  row after row, where that grid would be more than ``PADDED`` times the rows), then the
+  fragments column by column, ``np.minimum.at`` keeping the smallest key per pixel.
 
 Timings: ``raster bench`` (:mod:`raster.bench`).
 """
@@ -35,7 +35,7 @@ from ..errors import SceneError
 from ..fragments import Fragments
 from . import depthkey
 from .depthkey import span_base
-from .rasterize import inverse_depth_planes, row_groups, row_range, row_spans
+from .rasterize import inverse_depth_planes, row_groups, row_range, row_spans, triangle_rows
 from .registry import Method
 
 #: Triangles with at least this many rows (in the image) take the tiled path with early
@@ -53,6 +53,9 @@ CHUNK_SLOTS = 1 << 17
 #: Small triangles of a few rows are drawn with the next size's while that adds at most
 #: this many (empty) rows: fewer, larger array operations.
 MERGE_ROWS = 1 << 14
+#: A group of small triangles whose grid of slots would be more than this many times their rows
+#: takes its triangles' rows one after another.
+PADDED = 1.3
 #: Fragment columns are drawn one step each while this many spans reach them.
 STEP_SPANS = 2048
 #: Pixels decoded together (keeps the decode in cache).
@@ -198,7 +201,7 @@ def draw(buffer: KeyBuffer, xy, depth) -> None:
         _draw_large(buffer, xy, depth, np.flatnonzero(large), layout)
     small = np.flatnonzero(~large & (rows > 0))
     buffer.stats["small_triangles"] += len(small)
-    _draw_small(buffer, xy, depth, small, rows[small], layout)
+    _draw_small(buffer, xy, depth, small, first[small], rows[small], layout)
 
 
 def _box_pixels(xy, rows, width) -> int:
@@ -206,32 +209,65 @@ def _box_pixels(xy, rows, width) -> int:
     return int((clipped_extent(xy[..., 0], width) * rows).sum())
 
 
-def _draw_small(buffer, xy, depth, small, rows, layout):
-    """Resolve triangles ``small`` (with ``rows`` rows each) into ``buffer``.
+def _draw_small(buffer, xy, depth, small, first, rows, layout):
+    """Resolve triangles ``small`` (with their ``first`` row and ``rows`` rows) into ``buffer``.
 
     Triangles are grouped by their number of rows (see :func:`raster.rasterize.row_groups`)
-    and drawn in chunks of about ``CHUNK_SLOTS`` spans, so the temporaries stay in cache.
+    and drawn in chunks of about ``CHUNK_SLOTS`` spans, so the temporaries stay in cache. A
+    group's spans are found on a grid of (row, triangle) slots as many rows high as its
+    largest triangle, or, where that grid would hold more than ``PADDED`` times its
+    triangles' rows, row after row with no padding.
     """
     flat, stride = buffer.keys.reshape(-1), buffer.keys.shape[1]
-    for group, rows in row_groups(rows, merge=MERGE_ROWS):
-        group = small[group]
-        per_chunk = max(1, CHUNK_SLOTS // rows)
-        for start in range(0, len(group), per_chunk):
-            buffer.stats["fragments"] += _draw_spans(flat, stride, xy, depth, group[start:start + per_chunk], rows,
-                                                     buffer.width, buffer.height, layout)
+    for group, most in row_groups(rows, merge=MERGE_ROWS):
+        total = int(rows[group].sum())
+        if len(group) * most > PADDED * total:
+            bounds = np.searchsorted(np.cumsum(rows[group]), np.arange(CHUNK_SLOTS, total, CHUNK_SLOTS))
+
+            def spans(corners, part):
+                return _row_spans(corners, first[part], rows[part], buffer.width)
+        else:
+            bounds = range(CHUNK_SLOTS // most or 1, len(group), CHUNK_SLOTS // most or 1)
+
+            def spans(corners, part):
+                return _grid_spans(corners, most, buffer.width, buffer.height)
+        bounds = [0, *bounds, len(group)]
+        for start, stop in zip(bounds[:-1], bounds[1:]):
+            part = group[start:stop]
+            tri = small[part]
+            corners = np.take(xy, tri, axis=0)                  # take: faster than xy[tri]
+            buffer.stats["fragments"] += _draw_spans(flat, stride, corners, np.take(depth, tri, axis=0), tri,
+                                                     spans(corners, part), layout)
 
 
-def _draw_spans(flat, stride, xy, depth, tri, rows, width, height, layout) -> int:
-    """Draw triangles ``tri`` with at most ``rows`` rows into the flat key buffer; returns the fragments.
+def _grid_spans(corners, rows, width, height):
+    """Spans of triangles on a grid of ``rows`` x T slots (:func:`raster.rasterize.row_spans`):
+    x0 and x1 over the slots (flat), and a function giving the (triangle, row) of slots."""
+    first, x0, x1 = row_spans(corners, rows, width, height)
+
+    def locate(slot):
+        k, triangle = np.divmod(slot, len(first))
+        return triangle, first[triangle] + k
+    return x0.ravel(), x1.ravel(), locate
+
+
+def _row_spans(corners, first, rows, width):
+    """Spans of triangles row after row (:func:`raster.rasterize.triangle_rows`), as :func:`_grid_spans`."""
+    triangle, row, x0, x1 = triangle_rows(corners, first, rows, width)
+    return x0, x1, lambda slot: (triangle[slot], row[slot])
+
+
+def _draw_spans(flat, stride, corners, depth, tri, spans, layout) -> int:
+    """Draw the ``spans`` (:func:`_grid_spans`) of triangles ``tri`` (``corners`` and ``depth``
+    their vertices' image coordinates and camera z) into the flat key buffer; returns the fragments.
 
     The spans are put in order of length, longest first, so that the spans with a k-th
     fragment are a leading slice. While that slice is long, fragment k of all of them
     is drawn in one step with no gather; the remaining fragments of the longest spans
     are drawn together.
     """
-    corners, depth = np.take(xy, tri, axis=0), np.take(depth, tri, axis=0)   # take: faster than xy[tri]
-    first, x0, x1 = row_spans(corners, rows, width, height)
-    length = (x1 - x0).ravel()
+    x0, x1, locate = spans
+    length = x1 - x0
     longest = int(length.max())
     if longest == 0:
         return 0
@@ -239,9 +275,8 @@ def _draw_spans(flat, stride, xy, depth, tri, rows, width, height, layout) -> in
     key = longest - length
     order = np.argsort(key.astype(np.uint8 if longest < 256 else np.uint16 if longest < 1 << 16 else np.int64),
                        kind="stable")[:having[0]]                          # radix sort on small keys
-    k, triangle = np.divmod(order, len(tri))
-    x0 = x0.ravel()[order]
-    row = first[triangle] + k
+    triangle, row = locate(order)
+    x0 = x0[order]
     a, b, c = (p[triangle] for p in inverse_depth_planes(corners, depth))
     base = span_base((a, b, c), row, x0)
     start = row * stride + x0
@@ -330,7 +365,7 @@ class _SpanTable:
         self.base = np.ones(shape)
         self.x0[t, row], self.x1[t, row] = x0, x1
         self.base[t, row] = span_base(tuple(p[t] for p in planes), row, x0)
-        self.columns = buffer.keys.shape[1]
+        self.columns, self.rows = buffer.keys.shape[1], buffer.keys.shape[0]
 
     def tiles(self):
         """(triangle, tile row, tile column) of every tile holding part of a triangle's spans."""
@@ -349,18 +384,22 @@ def _draw_tiles(buffer, farthest, fresh, table, local, tile_y, tile_x, tile, a, 
     ``farthest`` (None after the last batch) gets the tiles' new coarse depth. Tiles still
     ``fresh`` (all empty) take the keys as they are.
     """
-    rows = tile_y[:, None] * TILE_ROWS + np.arange(TILE_ROWS)
-    columns = (tile_x[:, None] * TILE_COLUMNS + np.arange(TILE_COLUMNS))[:, None, :]
-    inv_z = table.base[local[:, None], rows][:, :, None] + a[:, None, None] * columns
-    key = depthkey.encode(inv_z, tri[:, None, None], layout)
-    # Tiles the triangle does not cover entirely: empty outside its spans.
-    x0, x1 = table.x0[local[:, None], rows], table.x1[local[:, None], rows]
-    left = tile_x[:, None] * TILE_COLUMNS
-    partial = np.flatnonzero(~((x0 <= left) & (x1 >= left + TILE_COLUMNS)).all(axis=1))
-    if len(partial):
-        edge, cols = key[partial], columns[partial]
-        np.putmask(edge, (cols < x0[partial, :, None]) | (cols >= x1[partial, :, None]), buffer.empty)
-        key[partial] = edge
+    left = tile_x * TILE_COLUMNS
+    cell = (local * table.rows + tile_y * TILE_ROWS)[:, None] + np.arange(TILE_ROWS)   # (tile, row) in the tables
+    lo, hi = (np.minimum(np.maximum(np.take(x, cell) - left[:, None], 0), TILE_COLUMNS) for x in (table.x0, table.x1))
+    # Tiles the triangle covers only in part first: their keys outside the spans are then a slice.
+    partial = ~((lo == 0) & (hi == TILE_COLUMNS)).all(axis=1)
+    n_partial = int(np.count_nonzero(partial))
+    if 0 < n_partial < len(tile):
+        first = np.argsort(~partial, kind="stable")
+        tile_y, tile_x, tile, a, tri, left, cell = (v[first] for v in (tile_y, tile_x, tile, a, tri, left, cell))
+        lo, hi = lo[first[:n_partial]], hi[first[:n_partial]]
+    key = np.repeat(np.take(table.base, cell), TILE_COLUMNS).reshape(len(tile), TILE_ROWS, TILE_COLUMNS)
+    key += (a[:, None] * (left[:, None] + _COLUMNS))[:, None, :]          # 1/z = base + a x
+    key = depthkey.encode(key, tri[:, None, None], layout)
+    if n_partial:
+        outside = np.take(_OUTSIDE, lo * (TILE_COLUMNS + 1) + hi, axis=0)
+        np.putmask(key[:n_partial], outside, buffer.empty)
     if fresh[tile].all():
         current = key
     else:
@@ -370,6 +409,12 @@ def _draw_tiles(buffer, farthest, fresh, table, local, tile_y, tile_x, tile, a, 
     fresh[tile] = False
     if farthest is not None:
         farthest[tile] = current.max(axis=(1, 2)) >> np.uint64(layout[0])
+
+
+_COLUMNS = np.arange(TILE_COLUMNS)
+#: Row ``lo * (TILE_COLUMNS + 1) + hi``: the columns of a tile's row outside the span [lo, hi).
+_OUTSIDE = ~((_COLUMNS >= np.arange(TILE_COLUMNS + 1)[:, None, None])
+             & (_COLUMNS < np.arange(TILE_COLUMNS + 1)[None, :, None])).reshape(-1, TILE_COLUMNS)
 
 
 METHOD = Method("zbuffer", visible, "depth buffer: every triangle scan-converted, the nearest "
