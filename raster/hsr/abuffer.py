@@ -291,7 +291,7 @@ def fragment_table(scene, geometry, max_fragments=None):
     a, b, c = (p[tri[off]] for p in planes)
     inv_centre[off] = a * point[off, 0] + b * point[off, 1] + c
     depth = 1.0 / inv_centre
-    key = depthkey.encode_depth(depth, tri, key_layout)
+    key = depthkey.encode_depth(depth, depthkey.index(tri), key_layout)
     order = radix_sort(np.argsort(key), pixel)                 # keys are unique: any sort
     frags = Fragments(width, height, pixel[order], tri[order], point=point[order], coverage=area[order],
                       mask=mask[order], depth=depth[order], stats=stats)

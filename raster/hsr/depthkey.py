@@ -8,12 +8,13 @@ spans, Warnock's single pixels, the A-buffer's pixel-centre choice) builds its k
 here, from reciprocal depths ``1/z = a x + b y + c`` evaluated with the same arithmetic
 (:func:`span_base`), so the methods agree bit for bit.
 
-The layout: ``index_bits`` low bits for the triangle index, one more than the indices
-need, so that the all-ones index is no triangle's; the depth's float bits are shifted
-right by ``index_bits - 1`` (the sign bit is always 0 and is dropped), so z is kept to
-53 - ``shift`` bits. The key of a pixel where nothing was drawn (:func:`empty`) is the
-depth inf with the all-ones index: larger than every fragment's key, and decoded by the
-same arithmetic as the others, to the index -1 and the depth inf, with no test.
+The layout: ``index_bits`` low bits for the index field, the triangle index plus one
+(:func:`index`), so that the field 0 is no triangle's; the depth's float bits are
+shifted right by ``index_bits - 1`` (the sign bit is always 0 and is dropped), so z is
+kept to 53 - ``shift`` bits. The key of a pixel where nothing was drawn (:func:`empty`)
+is the depth inf with the field 0: larger than every fragment's key of finite depth,
+and decoded by the same arithmetic as the others, to the index -1 and the depth inf,
+with no test.
 """
 
 from __future__ import annotations
@@ -21,12 +22,11 @@ from __future__ import annotations
 import numpy as np
 
 _INF_BITS = np.uint64(0x7FF0000000000000)
-_ONE = np.uint64(1)
 
 
 def layout(n_triangles: int) -> tuple[int, np.uint64]:
-    """(index_bits, shift): bits for the triangle index (indices 0 to ``n_triangles - 1``, and
-    the all-ones index of :func:`empty`) and the right shift of the depth's bits."""
+    """(index_bits, shift): bits for the index field (triangle indices 0 to ``n_triangles - 1``
+    plus one) and the right shift of the depth's bits."""
     index_bits = max(1, int(n_triangles).bit_length())
     if index_bits > 40:
         raise ValueError(f"too many triangles for the depth key: {n_triangles}")
@@ -34,36 +34,38 @@ def layout(n_triangles: int) -> tuple[int, np.uint64]:
 
 
 def empty(key_layout) -> np.uint64:
-    """The key of a pixel where nothing was drawn: depth inf, the all-ones index."""
+    """The key of a pixel where nothing was drawn: depth inf, the index field 0."""
     index_bits, shift = key_layout
-    return np.uint64(((_INF_BITS >> shift) << np.uint64(index_bits)) | np.uint64((1 << index_bits) - 1))
+    return np.uint64((_INF_BITS >> shift) << np.uint64(index_bits))
 
 
-def encode(inv_z, tri, key_layout) -> np.ndarray:
-    """Keys of fragments from their 1/z (float64, overwritten) and triangle index (broadcast)."""
+def index(tri) -> np.ndarray:
+    """The keys' index field of triangles ``tri`` (int): the index plus one, as uint64."""
+    return np.add(tri, 1, dtype=np.uint64, casting="unsafe")
+
+
+def encode(inv_z, field, key_layout) -> np.ndarray:
+    """Keys of fragments from their 1/z (float64, overwritten) and index field (:func:`index`,
+    broadcast)."""
     index_bits, shift = key_layout
     with np.errstate(divide="ignore"):       # 1/z = 0: a degenerate plane, z = inf
         key = np.divide(1.0, inv_z, out=inv_z).view(np.uint64)
     key >>= shift
     key <<= np.uint64(index_bits)
-    key |= tri.astype(np.uint64, copy=False)
+    key |= field
     return key
 
 
-def encode_depth(z, tri, key_layout) -> np.ndarray:
-    """Keys of fragments from their camera z (float64) and triangle index."""
+def encode_depth(z, field, key_layout) -> np.ndarray:
+    """Keys of fragments from their camera z (float64) and index field (:func:`index`)."""
     index_bits, shift = key_layout
     key = (np.asarray(z, dtype=np.float64).view(np.uint64) >> shift) << np.uint64(index_bits)
-    return key | tri.astype(np.uint64, copy=False)
+    return key | field
 
 
 def triangle(key, key_layout, out=None) -> np.ndarray:
-    """The triangle indices (int64) of keys, -1 for the :func:`empty` key: ``((key + 1) & mask) - 1``
-    (the all-ones index wraps to 0, the others carry nothing out of the index bits)."""
-    mask = np.uint64((1 << key_layout[0]) - 1)
-    index = np.add(key, _ONE, out=out)
-    index &= mask
-    index = index.view(np.int64)
+    """The triangle indices (int64) of keys, -1 for the :func:`empty` key: the index field minus one."""
+    index = np.bitwise_and(key, np.uint64((1 << key_layout[0]) - 1), out=out).view(np.int64)
     index -= 1
     return index
 

@@ -586,7 +586,7 @@ def _nearest(spans: _Spans, deep, column, layout, stats):
     lengths = spans.size[deep]
     pairs = ranges(spans.start[deep], lengths)
     key = depthkey.encode(spans.pair_depth[pairs] + spans.pair_a[pairs] * np.repeat(column, lengths),
-                spans.pair_polygon[pairs], layout)
+                          depthkey.index(spans.pair_polygon[pairs]), layout)
     stats["depth_evaluations"] += len(key)
     return depthkey.triangle(np.minimum.reduceat(key, np.cumsum(lengths) - lengths), layout)
 
@@ -598,7 +598,7 @@ def _nearest_at_ends(spans: _Spans, first, last, layout, stats):
     inv_z = np.repeat(np.stack([first, last]).astype(np.float64), spans.size, axis=1)
     inv_z *= spans.pair_a
     inv_z += spans.pair_depth
-    key = depthkey.encode(inv_z, spans.pair_polygon, layout)
+    key = depthkey.encode(inv_z, depthkey.index(spans.pair_polygon), layout)
     stats["depth_evaluations"] += key.size
     if key.shape[1] == 2 * len(spans.deep):                   # two polygons in every span
         nearest = np.minimum(key[:, 0::2], key[:, 1::2])

@@ -646,7 +646,7 @@ def resolve_pixels(spans, planes, layout, area, tri, rects, width):
                 column = lo[on] + j
                 inv_z = a[on] * column
                 inv_z += base[on]
-                key = depthkey.encode(inv_z, some_tri[on], layout)
+                key = depthkey.encode(inv_z, depthkey.index(some_tri[on]), layout)
                 np.minimum.at(best, slot0[on] + (column.astype(np.int64) + 2 * k), key)
                 compared += len(key)
     seen = (best != nothing).nonzero()[0]

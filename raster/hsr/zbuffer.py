@@ -280,7 +280,7 @@ def _draw_spans(flat, stride, corners, depth, tri, spans, layout) -> int:
     a, b, c = (p[triangle] for p in inverse_depth_planes(corners, depth))
     base = span_base((a, b, c), row, x0)
     start = row * stride + x0
-    key_tri = tri[triangle].astype(np.uint64)
+    key_tri = depthkey.index(tri[triangle])
     column = x0.astype(np.float64)
     steps = max(1, int(np.count_nonzero(having >= STEP_SPANS)))
     for k in range(steps):
@@ -396,7 +396,7 @@ def _draw_tiles(buffer, farthest, fresh, table, local, tile_y, tile_x, tile, a, 
         lo, hi = lo[first[:n_partial]], hi[first[:n_partial]]
     key = np.repeat(np.take(table.base, cell), TILE_COLUMNS).reshape(len(tile), TILE_ROWS, TILE_COLUMNS)
     key += (a[:, None] * (left[:, None] + _COLUMNS))[:, None, :]          # 1/z = base + a x
-    key = depthkey.encode(key, tri[:, None, None], layout)
+    key = depthkey.encode(key, depthkey.index(tri)[:, None, None], layout)
     if n_partial:
         outside = np.take(_OUTSIDE, lo * (TILE_COLUMNS + 1) + hi, axis=0)
         np.putmask(key[:n_partial], outside, buffer.empty)
