@@ -198,7 +198,7 @@ def draw(buffer: KeyBuffer, xy, depth) -> None:
         large[:] = False
     if large.any():
         buffer.stats["large_triangles"] += int(large.sum())
-        _draw_large(buffer, xy, depth, np.flatnonzero(large), layout)
+        _draw_large(buffer, xy, depth, np.flatnonzero(large), first, rows, layout)
     small = np.flatnonzero(~large & (rows > 0))
     buffer.stats["small_triangles"] += len(small)
     _draw_small(buffer, xy, depth, small, first[small], rows[small], layout)
@@ -299,10 +299,11 @@ def _draw_spans(flat, stride, corners, depth, tri, spans, layout) -> int:
     return int(having.sum())
 
 
-def _draw_large(buffer, xy, depth, large, layout):
-    """Resolve triangles ``large`` into ``buffer`` tile by tile, front to back, with early rejection.
+def _draw_large(buffer, xy, depth, large, first, rows, layout):
+    """Resolve triangles ``large`` (with their ``first`` row and ``rows`` rows) into ``buffer``
+    tile by tile, front to back, with early rejection.
 
-    Batches of 1, 2, 4, ... up to 64 triangles in order of their nearest vertex. The
+    Batches of 2, 4, ... up to 64 triangles in order of their nearest vertex. The
     coarse depth of a tile, ``farthest``, is the depth part of its largest key, kept from
     the moment a large triangle is drawn on it (before that the tile rejects nothing). A
     (triangle, tile) pair is skipped when the plane's largest 1/z over the tile's pixel
@@ -319,25 +320,28 @@ def _draw_large(buffer, xy, depth, large, layout):
     start, size = 0, 2
     while start < len(order):
         batch = np.arange(start, min(start + size, len(order)))
-        start, size = start + size, min(2 * size, 64)
-        table = _SpanTable(np.take(xy, order[batch], axis=0), tuple(p[batch] for p in planes), buffer)
+        table = _SpanTable(np.take(xy, order[batch], axis=0), first[order[batch]], rows[order[batch]],
+                           tuple(p[batch] for p in planes), buffer)
         local, tile_y, tile_x = table.tiles()
         a, b, c = (p[batch[local]] for p in planes)
-        w_max = (a * (tile_x * TILE_COLUMNS + 0.5 + half_x) + b * (tile_y * TILE_ROWS + 0.5 + half_y) + c
-                 + np.abs(a) * half_x + np.abs(b) * half_y
-                 + 1e-12 * (np.abs(a) * reach_x + np.abs(b) * reach_y + np.abs(c)))
         tile = tile_y * buffer.tiles_x + tile_x
-        with np.errstate(divide="ignore"):
-            nearest = (1.0 / w_max).view(np.uint64) >> shift
-        keep = np.flatnonzero((w_max <= 0) | (nearest <= farthest[tile]))
+        if start:                                   # the first batch: no tile holds a key yet
+            w_max = (a * (tile_x * TILE_COLUMNS + 0.5 + half_x) + b * (tile_y * TILE_ROWS + 0.5 + half_y) + c
+                     + np.abs(a) * half_x + np.abs(b) * half_y
+                     + 1e-12 * (np.abs(a) * reach_x + np.abs(b) * reach_y + np.abs(c)))
+            with np.errstate(divide="ignore"):
+                nearest = (1.0 / w_max).view(np.uint64) >> shift
+            keep = np.flatnonzero((w_max <= 0) | (nearest <= farthest[tile]))
+        else:
+            keep = np.arange(len(tile))
+        start, size = start + size, min(2 * size, 64)
         buffer.stats["tiles_drawn"] += len(keep)
         buffer.stats["tiles_skipped"] += len(tile) - len(keep)
         if len(batch) > 1:
             # Triangles of the batch sharing a tile are drawn in rounds, one of each per round.
             keep = keep[np.argsort(tile[keep], kind="stable")]
             t = tile[keep]
-            runs = np.flatnonzero(np.r_[True, t[1:] != t[:-1]])
-            rank = np.arange(len(t)) - np.repeat(runs, np.diff(np.r_[runs, len(t)]))
+            rank = np.arange(len(t)) - np.searchsorted(t, t)
             keep = keep[np.argsort(rank, kind="stable")]
             rounds = np.cumsum(np.bincount(rank))
         else:
@@ -353,19 +357,18 @@ def _draw_large(buffer, xy, depth, large, layout):
 
 
 class _SpanTable:
-    """A batch of large triangles' spans in dense (triangle, row) tables; x0 = x1 = 0 off the triangle."""
+    """A batch of large triangles' spans in dense (triangle, row) tables; x1 = 0 off the triangle."""
 
-    def __init__(self, xy, planes, buffer):
-        first, last = row_range(xy, buffer.height)
-        first, x0, x1 = row_spans(xy, int((last - first).max()), buffer.width, buffer.height)
-        k, t = np.nonzero(x1 > x0)
-        row, x0, x1 = first[t] + k, x0[k, t], x1[k, t]
-        shape = (len(xy), buffer.keys.shape[0])
-        self.x0, self.x1 = np.zeros((2,) + shape, dtype=np.int64)
-        self.base = np.ones(shape)
-        self.x0[t, row], self.x1[t, row] = x0, x1
-        self.base[t, row] = span_base(tuple(p[t] for p in planes), row, x0)
-        self.columns, self.rows = buffer.keys.shape[1], buffer.keys.shape[0]
+    def __init__(self, xy, first, rows, planes, buffer):
+        triangle, row, x0, x1 = triangle_rows(xy, first, rows, buffer.width)
+        x1 *= x1 > x0
+        self.rows, self.columns = buffer.keys.shape
+        cell = triangle * self.rows + row
+        self.x0, self.x1 = np.zeros((2, len(xy), self.rows), dtype=np.int64)
+        self.base = np.ones((len(xy), self.rows))
+        for table, value in ((self.x0, x0), (self.x1, x1), (self.base, span_base(tuple(p[triangle] for p in planes),
+                                                                                   row, x0))):
+            np.put(table, cell, value)
 
     def tiles(self):
         """(triangle, tile row, tile column) of every tile holding part of a triangle's spans."""
