@@ -9,12 +9,12 @@ here, from reciprocal depths ``1/z = a x + b y + c`` evaluated with the same ari
 (:func:`span_base`), so the methods agree bit for bit.
 
 The layout: ``index_bits`` low bits for the index field, the triangle index plus one
-(:func:`index`), so that the field 0 is no triangle's; the depth's float bits are
-shifted right by ``index_bits - 1`` (the sign bit is always 0 and is dropped), so z is
-kept to 53 - ``shift`` bits. The key of a pixel where nothing was drawn (:func:`empty`)
-is the depth inf with the field 0: larger than every fragment's key of finite depth,
-and decoded by the same arithmetic as the others, to the index -1 and the depth inf,
-with no test.
+(:func:`index`), so that the field 0 is no triangle's, in place of the depth's lowest
+float bits, so z is kept to 53 - ``index_bits`` significant bits and a key's depth is
+the key with its field cleared. The key of a pixel where nothing was drawn
+(:func:`empty`) is the depth inf with the field 0: larger than every fragment's key of
+finite depth, and decoded by the same arithmetic as the others, to the index -1 and
+the depth inf, with no test.
 """
 
 from __future__ import annotations
@@ -24,19 +24,20 @@ import numpy as np
 _INF_BITS = np.uint64(0x7FF0000000000000)
 
 
-def layout(n_triangles: int) -> tuple[int, np.uint64]:
-    """(index_bits, shift): bits for the index field (triangle indices 0 to ``n_triangles - 1``
-    plus one) and the right shift of the depth's bits."""
+def layout(n_triangles: int) -> tuple[int, int]:
+    """(index_bits, dropped): bits for the index field (triangle indices 0 to ``n_triangles - 1``
+    plus one), and the low bits of the depth's float that the field takes (the same number:
+    z is kept to 53 - ``dropped`` significant bits, rounded down by less than
+    ``2**(dropped - 52)`` relative)."""
     index_bits = max(1, int(n_triangles).bit_length())
     if index_bits > 40:
         raise ValueError(f"too many triangles for the depth key: {n_triangles}")
-    return index_bits, np.uint64(max(0, index_bits - 1))
+    return index_bits, index_bits
 
 
 def empty(key_layout) -> np.uint64:
     """The key of a pixel where nothing was drawn: depth inf, the index field 0."""
-    index_bits, shift = key_layout
-    return np.uint64((_INF_BITS >> shift) << np.uint64(index_bits))
+    return _INF_BITS
 
 
 def index(tri) -> np.ndarray:
@@ -47,19 +48,16 @@ def index(tri) -> np.ndarray:
 def encode(inv_z, field, key_layout) -> np.ndarray:
     """Keys of fragments from their 1/z (float64, overwritten) and index field (:func:`index`,
     broadcast)."""
-    index_bits, shift = key_layout
     with np.errstate(divide="ignore"):       # 1/z = 0: a degenerate plane, z = inf
         key = np.divide(1.0, inv_z, out=inv_z).view(np.uint64)
-    key >>= shift
-    key <<= np.uint64(index_bits)
+    key &= _depth_mask(key_layout)
     key |= field
     return key
 
 
 def encode_depth(z, field, key_layout) -> np.ndarray:
     """Keys of fragments from their camera z (float64) and index field (:func:`index`)."""
-    index_bits, shift = key_layout
-    key = (np.asarray(z, dtype=np.float64).view(np.uint64) >> shift) << np.uint64(index_bits)
+    key = np.asarray(z, dtype=np.float64).view(np.uint64) & _depth_mask(key_layout)
     return key | field
 
 
@@ -79,11 +77,13 @@ def depth_in_place(key, key_layout) -> np.ndarray:
 def depth(key, key_layout, out) -> np.ndarray:
     """Decode keys (uint64) to camera z into ``out`` (float64, the keys' shape; may be the keys
     themselves viewed as float64), as :func:`depth_in_place`."""
-    index_bits, shift = key_layout
-    bits = out.view(np.uint64)
-    np.right_shift(key, np.uint64(index_bits), out=bits)
-    bits <<= shift
+    np.bitwise_and(key, _depth_mask(key_layout), out=out.view(np.uint64))
     return out
+
+
+def _depth_mask(key_layout) -> np.uint64:
+    """The depth part of a key: all bits but the index field's."""
+    return np.uint64(~((1 << key_layout[0]) - 1) & 0xFFFFFFFFFFFFFFFF)
 
 
 def span_base(planes, row, x0):

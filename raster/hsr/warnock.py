@@ -619,7 +619,7 @@ def resolve_pixels(spans, planes, layout, area, tri, rects, width):
     ``spans`` : the :class:`RowSpans` of the triangles; ``area``, ``tri`` : candidate
     pairs; ``rects`` : the areas' ``(x0, y0, x1, y1)``;
     ``planes`` : complex ``a + i b`` and float ``c`` of ``1/z = a x + b y + c``;
-    ``layout`` : the depth key's (index bits, shift). Each candidate's fragment at each of
+    ``layout`` : the depth key's layout (:func:`raster.hsr.depthkey.layout`). Each candidate's fragment at each of
     the area's pixel centres it covers gets the Z-buffer's depth (1/z stepped along the
     span from the span's first column) and key (depth bits above the triangle index); the
     smallest key of a pixel wins. Pairs are taken ``PIXEL_PAIRS`` at a time. Returns the covered

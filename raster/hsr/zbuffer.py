@@ -105,9 +105,9 @@ def resolve_depth(xy, depth, width, height) -> tuple[np.ndarray, np.ndarray]:
     Returns
     -------
     triangle : (H, W) int64 as :func:`resolve`.
-    z : (H, W) float64 camera z of the visible fragment, decoded from its key (the key
-        keeps the top 53 - ``shift`` bits of the float, so z is rounded down by less than
-        2**(shift - 52) relative); inf where no triangle is seen.
+    z : (H, W) float64 camera z of the visible fragment, decoded from its key (rounded down
+        by less than 2**(dropped - 52) relative, see :func:`raster.hsr.depthkey.layout`); inf
+        where no triangle is seen.
     """
     _check(xy, depth, width, height)
     return _drawn(xy, depth, width, height).decode()
@@ -140,7 +140,7 @@ class KeyBuffer:
 
     The image padded to whole ``TILE_ROWS`` x ``TILE_COLUMNS`` tiles; ``tiled`` views it
     as (tile row, row in tile, tile column, column in tile). ``layout`` is the key layout
-    (index bits, shift) of :func:`raster.hsr.depthkey.layout`.
+    (index bits, dropped bits) of :func:`raster.hsr.depthkey.layout`.
     """
 
     def __init__(self, width, height, layout):
@@ -310,7 +310,7 @@ def _draw_large(buffer, xy, depth, large, first, rows, layout):
     centres, plus a margin far above the rounding of the fragments' own arithmetic, puts
     every fragment behind ``farthest``.
     """
-    index_bits, shift = layout
+    index_bits = layout[0]
     farthest = np.full(buffer.tiles_y * buffer.tiles_x, buffer.empty >> np.uint64(index_bits))
     fresh = np.ones(buffer.tiles_y * buffer.tiles_x, dtype=bool)        # tiles nothing was drawn on
     order = large[np.argsort(depth[large].min(axis=1), kind="stable")]
@@ -330,7 +330,7 @@ def _draw_large(buffer, xy, depth, large, first, rows, layout):
                      + np.abs(a) * half_x + np.abs(b) * half_y
                      + 1e-12 * (np.abs(a) * reach_x + np.abs(b) * reach_y + np.abs(c)))
             with np.errstate(divide="ignore"):
-                nearest = (1.0 / w_max).view(np.uint64) >> shift
+                nearest = (1.0 / w_max).view(np.uint64) >> np.uint64(index_bits)
             keep = np.flatnonzero((w_max <= 0) | (nearest <= farthest[tile]))
         else:
             keep = np.arange(len(tile))
