@@ -55,7 +55,7 @@ CHUNK_SLOTS = 1 << 17
 MERGE_ROWS = 1 << 14
 #: A group of small triangles whose grid of slots would be more than this many times their rows
 #: takes its triangles' rows one after another.
-PADDED = 1.3
+PADDED = 1.1
 #: Fragment columns are drawn one step each while this many spans reach them.
 STEP_SPANS = 2048
 #: Pixels decoded together (keeps the decode in cache).
