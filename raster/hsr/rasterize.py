@@ -113,8 +113,8 @@ def row_groups(count, merge=0):
             final[p] = g
         rows_of[g], pending = high, []
     group_of_count = np.take(np.array(final, dtype=np.uint8), np.searchsorted(sizes, np.arange(len(per_count))))
-    group = np.take(group_of_count, count)
-    order = np.argsort(group, kind="stable")
+    group = group_of_count.take(count)
+    order = group.argsort(kind="stable")
     ends = np.cumsum(np.bincount(group, minlength=len(sizes)))
     return [(order[ends[g - 1]:ends[g]], rows_of[g]) for g in range(1, len(sizes)) if ends[g] > ends[g - 1]]
 
@@ -187,21 +187,21 @@ def triangle_rows(xy, first, rows, width):
     """
     xa, ya, xm, ym, xb, yb = sorted_vertices(xy)
     n = len(xa)
-    triangle = np.repeat(np.arange(n), rows)
-    row = np.repeat(first - (np.cumsum(rows) - rows), rows)
+    triangle = np.arange(n).repeat(rows)
+    row = (first - (rows.cumsum() - rows)).repeat(rows)
     row += np.arange(len(triangle))
     yc = row + 0.5                                          # row centres, exact
     with np.errstate(divide="ignore", invalid="ignore"):   # flat edges
         # The short edge: the upper one above the middle vertex, the lower one below.
         origin_y, origin_x = np.concatenate([ya, ym]), np.concatenate([xa, xm])
         slope = np.concatenate([edge_slope(xa, ya, xm, ym), edge_slope(xm, ym, xb, yb)])
-        short = np.where(yc < np.take(ym, triangle, mode="clip"), triangle, triangle + n)
-        x_long = yc - np.take(ya, triangle, mode="clip")
+        short = np.where(yc < ym.take(triangle, mode="clip"), triangle, triangle + n)
+        x_long = yc - ya.take(triangle, mode="clip")
         x_long *= np.take(edge_slope(xa, ya, xb, yb), triangle, mode="clip")
-        x_long += np.take(xa, triangle, mode="clip")
-        yc -= np.take(origin_y, short, mode="clip")
-        yc *= np.take(slope, short, mode="clip")
-        yc += np.take(origin_x, short, mode="clip")
+        x_long += xa.take(triangle, mode="clip")
+        yc -= origin_y.take(short, mode="clip")
+        yc *= slope.take(short, mode="clip")
+        yc += origin_x.take(short, mode="clip")
         sides = np.empty((2, len(yc)))
         np.minimum(x_long, yc, out=sides[0])
         np.maximum(x_long, yc, out=sides[1])
@@ -226,7 +226,7 @@ def spans(xy, width, height):
     first, last = row_range(xy, height)
     pieces = []
     for tri, rows in row_groups(last - first, merge=1 << 12):
-        start, x0, x1 = row_spans(np.take(xy, tri, axis=0), rows, width, height)
+        start, x0, x1 = row_spans(xy.take(tri, axis=0), rows, width, height)
         local, k = np.nonzero((x1 > x0).T)
         pieces.append((tri[local], start[local] + k, x0[k, local], x1[k, local]))
     if not pieces:
@@ -234,7 +234,7 @@ def spans(xy, width, height):
         return empty, empty, empty, empty
     tri, row, x0, x1 = (np.concatenate(p) for p in zip(*pieces))
     if len(pieces) > 1:
-        by_triangle = np.argsort(tri, kind="stable")
+        by_triangle = tri.argsort(kind="stable")
         tri, row, x0, x1 = tri[by_triangle], row[by_triangle], x0[by_triangle], x1[by_triangle]
     return tri, row, x0, x1
 

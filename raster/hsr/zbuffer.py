@@ -184,7 +184,7 @@ class KeyBuffer:
             np.ascontiguousarray(self.keys[:self.height, :self.width])
         flat = keys.reshape(-1)
         pixel = np.flatnonzero(flat != self.empty)
-        triangle = np.take(flat, pixel, mode="clip")
+        triangle = flat.take(pixel, mode="clip")
         return pixel, depthkey.triangle(triangle, self.layout, out=triangle)
 
 
@@ -222,7 +222,7 @@ def _draw_small(buffer, xy, depth, small, first, rows, layout):
     for group, most in row_groups(rows, merge=MERGE_ROWS):
         total = int(rows[group].sum())
         if len(group) * most > PADDED * total:
-            bounds = np.searchsorted(np.cumsum(rows[group]), np.arange(CHUNK_SLOTS, total, CHUNK_SLOTS))
+            bounds = rows[group].cumsum().searchsorted(np.arange(CHUNK_SLOTS, total, CHUNK_SLOTS))
 
             def spans(corners, part):
                 return _row_spans(corners, first[part], rows[part], buffer.width)
@@ -235,8 +235,8 @@ def _draw_small(buffer, xy, depth, small, first, rows, layout):
         for start, stop in zip(bounds[:-1], bounds[1:]):
             part = group[start:stop]
             tri = small[part]
-            corners = np.take(xy, tri, axis=0)                  # take: faster than xy[tri]
-            buffer.stats["fragments"] += _draw_spans(flat, stride, corners, np.take(depth, tri, axis=0), tri,
+            corners = xy.take(tri, axis=0)                      # take: faster than xy[tri]
+            buffer.stats["fragments"] += _draw_spans(flat, stride, corners, depth.take(tri, axis=0), tri,
                                                      spans(corners, part), layout)
 
 
@@ -291,8 +291,8 @@ def _draw_spans(flat, stride, corners, depth, tri, spans, layout) -> int:
         np.minimum.at(flat, start[:n] + k, depthkey.encode(inv_z, key_tri[:n], layout))
     rest = having[steps:]
     if len(rest) and rest[0]:
-        k = np.repeat(np.arange(steps, longest), rest)
-        span = np.arange(len(k)) - np.repeat(np.cumsum(rest) - rest, rest)
+        k = np.arange(steps, longest).repeat(rest)
+        span = np.arange(len(k)) - (rest.cumsum() - rest).repeat(rest)
         inv_z = a[span] * (x0[span] + k)
         inv_z += base[span]
         np.minimum.at(flat, start[span] + k, depthkey.encode(inv_z, key_tri[span], layout))
@@ -314,13 +314,13 @@ def _draw_large(buffer, xy, depth, large, first, rows, layout):
     farthest = np.full(buffer.tiles_y * buffer.tiles_x, buffer.empty >> np.uint64(index_bits))
     fresh = np.ones(buffer.tiles_y * buffer.tiles_x, dtype=bool)        # tiles nothing was drawn on
     order = large[np.argsort(depth[large].min(axis=1), kind="stable")]
-    planes = inverse_depth_planes(np.take(xy, order, axis=0), np.take(depth, order, axis=0))
+    planes = inverse_depth_planes(xy.take(order, axis=0), depth.take(order, axis=0))
     half_x, half_y = 0.5 * (TILE_COLUMNS - 1), 0.5 * (TILE_ROWS - 1)
     reach_x, reach_y = buffer.keys.shape[1] + 1, buffer.keys.shape[0] + 1
     start, size = 0, 2
     while start < len(order):
         batch = np.arange(start, min(start + size, len(order)))
-        table = _SpanTable(np.take(xy, order[batch], axis=0), first[order[batch]], rows[order[batch]],
+        table = _SpanTable(xy.take(order[batch], axis=0), first[order[batch]], rows[order[batch]],
                            tuple(p[batch] for p in planes), buffer)
         local, tile_y, tile_x = table.tiles()
         a, b, c = (p[batch[local]] for p in planes)
@@ -339,10 +339,10 @@ def _draw_large(buffer, xy, depth, large, first, rows, layout):
         buffer.stats["tiles_skipped"] += len(tile) - len(keep)
         if len(batch) > 1:
             # Triangles of the batch sharing a tile are drawn in rounds, one of each per round.
-            keep = keep[np.argsort(tile[keep], kind="stable")]
+            keep = keep[tile[keep].argsort(kind="stable")]
             t = tile[keep]
             rank = np.arange(len(t)) - np.searchsorted(t, t)
-            keep = keep[np.argsort(rank, kind="stable")]
+            keep = keep[rank.argsort(kind="stable")]
             rounds = np.cumsum(np.bincount(rank))
         else:
             rounds = [len(keep)]
@@ -389,7 +389,7 @@ def _draw_tiles(buffer, farthest, fresh, table, local, tile_y, tile_x, tile, a, 
     """
     left = tile_x * TILE_COLUMNS
     cell = (local * table.rows + tile_y * TILE_ROWS)[:, None] + np.arange(TILE_ROWS)   # (tile, row) in the tables
-    lo, hi = (np.minimum(np.maximum(np.take(x, cell) - left[:, None], 0), TILE_COLUMNS) for x in (table.x0, table.x1))
+    lo, hi = (np.minimum(np.maximum(x.take(cell) - left[:, None], 0), TILE_COLUMNS) for x in (table.x0, table.x1))
     # Tiles the triangle covers only in part first: their keys outside the spans are then a slice.
     partial = ~((lo == 0) & (hi == TILE_COLUMNS)).all(axis=1)
     n_partial = int(np.count_nonzero(partial))
@@ -397,11 +397,11 @@ def _draw_tiles(buffer, farthest, fresh, table, local, tile_y, tile_x, tile, a, 
         first = np.argsort(~partial, kind="stable")
         tile_y, tile_x, tile, a, tri, left, cell = (v[first] for v in (tile_y, tile_x, tile, a, tri, left, cell))
         lo, hi = lo[first[:n_partial]], hi[first[:n_partial]]
-    key = np.repeat(np.take(table.base, cell), TILE_COLUMNS).reshape(len(tile), TILE_ROWS, TILE_COLUMNS)
+    key = table.base.take(cell).repeat(TILE_COLUMNS).reshape(len(tile), TILE_ROWS, TILE_COLUMNS)
     key += (a[:, None] * (left[:, None] + _COLUMNS))[:, None, :]          # 1/z = base + a x
     key = depthkey.encode(key, depthkey.index(tri)[:, None, None], layout)
     if n_partial:
-        outside = np.take(_OUTSIDE, lo * (TILE_COLUMNS + 1) + hi, axis=0)
+        outside = _OUTSIDE.take(lo * (TILE_COLUMNS + 1) + hi, axis=0)
         np.putmask(key[:n_partial], outside, buffer.empty)
     if fresh[tile].all():
         current = key
