@@ -38,7 +38,7 @@ def relative(position, frame) -> np.ndarray:
 def clipped_extent(c, size):
     """Per triangle the length of its extent along one image axis within [0, size]: ``c`` (T, 3)
     its vertices' coordinates on that axis."""
-    return np.clip(c.max(axis=1), 0, size) - np.clip(c.min(axis=1), 0, size)
+    return np.minimum(np.maximum(c.max(axis=1), 0), size) - np.minimum(np.maximum(c.min(axis=1), 0), size)
 
 
 def take_columns(table, index) -> np.ndarray:

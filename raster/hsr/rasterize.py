@@ -26,14 +26,23 @@ def inverse_depth_planes(xy, depth):
     ``xy`` (T, 3, 2) image coordinates, ``depth`` (T, 3) camera z. Zero-area triangles
     get a zero plane.
     """
-    x, y, w = xy[..., 0], xy[..., 1], 1.0 / depth
-    e1x, e1y, e1w = x[:, 1] - x[:, 0], y[:, 1] - y[:, 0], w[:, 1] - w[:, 0]
-    e2x, e2y, e2w = x[:, 2] - x[:, 0], y[:, 2] - y[:, 0], w[:, 2] - w[:, 0]
-    det = e1x * e2y - e2x * e1y
-    safe = np.where(det == 0, 1.0, det)
-    a = np.where(det == 0, 0.0, (e1w * e2y - e2w * e1y) / safe)
-    b = np.where(det == 0, 0.0, (e2w * e1x - e1w * e2x) / safe)
-    c = w[:, 0] - a * x[:, 0] - b * y[:, 0]
+    (x0, x1, x2), (y0, y1, y2) = xy.transpose(2, 1, 0).copy()         # contiguous per vertex
+    w0, w1, w2 = np.divide(1.0, depth.T)
+    e1x, e1y, e1w = x1 - x0, y1 - y0, w1 - w0
+    e2x, e2y, e2w = x2 - x0, y2 - y0, w2 - w0
+    det = e1x * e2y
+    det -= e2x * e1y
+    flat = det == 0
+    det[flat] = 1.0
+    a = e1w * e2y
+    a -= e2w * e1y
+    a /= det
+    b = e2w * e1x
+    b -= e1w * e2x
+    b /= det
+    a[flat], b[flat] = 0.0, 0.0
+    c = w0 - a * x0
+    c -= b * y0
     return a, b, c
 
 

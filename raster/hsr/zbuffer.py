@@ -193,13 +193,12 @@ def draw(buffer: KeyBuffer, xy, depth) -> None:
     layout = buffer.layout
     first, last = row_range(xy, buffer.height)
     rows = last - first
-    large = rows >= LARGE_ROWS
-    if large.any() and _box_pixels(xy[large], rows[large], buffer.width) < TILED_PIXELS:
-        large[:] = False
-    if large.any():
-        buffer.stats["large_triangles"] += int(large.sum())
-        _draw_large(buffer, xy, depth, np.flatnonzero(large), first, rows, layout)
-    small = np.flatnonzero(~large & (rows > 0))
+    large = np.flatnonzero(rows >= LARGE_ROWS)
+    if len(large) and _box_pixels(xy.take(large, axis=0), rows[large], buffer.width) >= TILED_PIXELS:
+        buffer.stats["large_triangles"] += len(large)
+        _draw_large(buffer, xy, depth, large, first, rows, layout)
+        rows[large] = 0                                     # drawn
+    small = np.flatnonzero(rows)
     buffer.stats["small_triangles"] += len(small)
     _draw_small(buffer, xy, depth, small, first[small], rows[small], layout)
 
