@@ -86,13 +86,14 @@ def _depth_mask(key_layout) -> np.uint64:
     return np.uint64(~((1 << key_layout[0]) - 1) & 0xFFFFFFFFFFFFFFFF)
 
 
-def span_base(planes, row, x0):
+def span_base(planes, row, x0, column=None):
     """``1/z`` at the span's first pixel centre minus ``a x0``: 1/z at column x is base + a x.
 
-    The expression ``(a (x0 + 1/2) + b (row + 1/2) + c) - a x0``, evaluated in this order.
+    The expression ``(a (x0 + 1/2) + b (row + 1/2) + c) - a x0``, evaluated in this order;
+    ``column``: x0 as float64, where the caller has it.
     """
     a, b, c = planes
-    column = x0.astype(np.float64)
+    column = x0.astype(np.float64) if column is None else column
     base = column + 0.5
     base *= a
     term = row + 0.5

@@ -270,17 +270,17 @@ def _draw_spans(flat, stride, corners, depth, tri, spans, layout) -> int:
     longest = int(length.max())
     if longest == 0:
         return 0
-    having = (len(length) - np.cumsum(np.bincount(length)))[:longest]      # spans longer than k
-    key = longest - length
-    order = np.argsort(key.astype(np.uint8 if longest < 256 else np.uint16 if longest < 1 << 16 else np.int64),
-                       kind="stable")[:having[0]]                          # radix sort on small keys
+    having = (len(length) - np.bincount(length).cumsum())[:longest]        # spans longer than k
+    key = np.subtract(longest, length, dtype=np.uint8 if longest < 256 else np.uint16 if longest < 1 << 16 else
+                      np.int64, casting="unsafe")
+    order = key.argsort(kind="stable")[:having[0]]                         # radix sort on small keys
     triangle, row = locate(order)
     x0 = x0[order]
-    a, b, c = (p[triangle] for p in inverse_depth_planes(corners, depth))
-    base = span_base((a, b, c), row, x0)
-    start = row * stride + x0
-    key_tri = depthkey.index(tri[triangle])
     column = x0.astype(np.float64)
+    a, b, c = (p[triangle] for p in inverse_depth_planes(corners, depth))
+    base = span_base((a, b, c), row, x0, column)
+    start = row * stride + x0
+    key_tri = depthkey.index(tri).take(triangle)
     steps = max(1, int(np.count_nonzero(having >= STEP_SPANS)))
     for k in range(steps):
         n = having[k]
