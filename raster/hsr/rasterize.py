@@ -66,9 +66,7 @@ def sorted_vertices(xy):
 
 def _all_ones(condition):
     """int64 mask: all bits set where ``condition``, none elsewhere."""
-    mask = condition.view(np.int8).astype(np.int64)
-    np.negative(mask, out=mask)
-    return mask
+    return np.negative(condition, dtype=np.int64)
 
 
 def sort_by_y(xy):
@@ -204,7 +202,8 @@ def triangle_rows(xy, first, rows, width):
         # The short edge: the upper one above the middle vertex, the lower one below.
         origin_y, origin_x = np.concatenate([ya, ym]), np.concatenate([xa, xm])
         slope = np.concatenate([edge_slope(xa, ya, xm, ym), edge_slope(xm, ym, xb, yb)])
-        short = np.where(yc < ym.take(triangle, mode="clip"), triangle, triangle + n)
+        short = (yc >= ym.take(triangle, mode="clip")) * n   # rows at or below the middle vertex: lower
+        short += triangle
         x_long = yc - ya.take(triangle, mode="clip")
         x_long *= np.take(edge_slope(xa, ya, xb, yb), triangle, mode="clip")
         x_long += xa.take(triangle, mode="clip")

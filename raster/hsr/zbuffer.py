@@ -287,7 +287,7 @@ def _draw_spans(flat, stride, corners, depth, tri, spans, layout) -> int:
         inv_z = column[:n] + k
         inv_z *= a[:n]
         inv_z += base[:n]
-        np.minimum.at(flat, start[:n] + k, depthkey.encode(inv_z, key_tri[:n], layout))
+        np.minimum.at(flat[k:], start[:n], depthkey.encode(inv_z, key_tri[:n], layout))   # pixel start + k
     rest = having[steps:]
     if len(rest) and rest[0]:
         k = np.arange(steps, longest).repeat(rest)
