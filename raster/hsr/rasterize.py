@@ -53,15 +53,14 @@ def sorted_vertices(xy):
     vertices trades places by a bitwise select, so the values are moved, never recomputed.
     """
     v = xy.transpose(1, 2, 0).copy()                 # (vertex, x or y, triangle)
-    bits = v.view(np.int64)
+    x, y, bits = list(v[:, 0]), list(v[:, 1]), list(v.view(np.int64))
     for i, j in ((0, 1), (1, 2), (0, 1)):
-        (xi, yi), (xj, yj) = v[i], v[j]
-        mask = _all_ones((yj < yi) | ((yj == yi) & (xj < xi)))
+        mask = _all_ones((y[j] < y[i]) | ((y[j] == y[i]) & (x[j] < x[i])))
         diff = bits[i] ^ bits[j]
         diff &= mask
         bits[i] ^= diff
         bits[j] ^= diff
-    return v[0, 0], v[0, 1], v[1, 0], v[1, 1], v[2, 0], v[2, 1]
+    return x[0], y[0], x[1], y[1], x[2], y[2]
 
 
 def _all_ones(condition):
