@@ -200,8 +200,10 @@ def test_large_triangles_over_few_pixels_take_the_small_path_with_the_same_keys(
     assert zbuffer.depth_keys(xy, depth, width, height).stats["large_triangles"] == 0
 
 
-@pytest.mark.parametrize("seed", range(3))
-def test_small_triangles_drawn_row_after_row_give_the_grids_keys(seed, monkeypatch):
+@pytest.mark.parametrize("seed, chunk", [(0, None), (1, None), (2, None), (3, 40)])
+def test_small_triangles_drawn_row_after_row_give_the_grids_keys(seed, chunk, monkeypatch):
+    if chunk:                                           # many chunks, some of a single triangle
+        monkeypatch.setattr(zbuffer, "CHUNK_SLOTS", chunk)
     width, height = 120, 96
     rng = np.random.default_rng(seed)
     xy, depth = random_scene(seed, 300, width, height, large=0.0)

@@ -230,7 +230,7 @@ def _draw_small(buffer, xy, depth, small, first, rows, layout):
 
             def spans(corners, part):
                 return _grid_spans(corners, most, buffer.width, buffer.height)
-        bounds = [0, *bounds, len(group)]
+        bounds = np.unique([0, *bounds, len(group)])
         for start, stop in zip(bounds[:-1], bounds[1:]):
             part = group[start:stop]
             tri = small[part]
