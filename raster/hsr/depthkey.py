@@ -48,7 +48,7 @@ def index(tri) -> np.ndarray:
 def encode(inv_z, field, key_layout) -> np.ndarray:
     """Keys of fragments from their 1/z (float64, overwritten) and index field (:func:`index`,
     broadcast)."""
-    with np.errstate(divide="ignore"):       # 1/z = 0: a degenerate plane, z = inf
+    with np.errstate(divide="ignore"):       # 1/z rounded to 0 (a plane extrapolated far away): z = inf
         key = np.divide(1.0, inv_z, out=inv_z).view(np.uint64)
     key &= _depth_mask(key_layout)
     key |= field

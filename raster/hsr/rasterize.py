@@ -24,7 +24,7 @@ def inverse_depth_planes(xy, depth):
     """Per triangle, (a, b, c) with ``1/z = a x + b y + c`` over image coordinates.
 
     ``xy`` (T, 3, 2) image coordinates, ``depth`` (T, 3) camera z. Zero-area triangles
-    get a zero plane.
+    get a = b = 0 (the constant 1/z of their first vertex).
     """
     (x0, x1, x2), (y0, y1, y2) = xy.transpose(2, 1, 0).copy()         # contiguous per vertex
     w0, w1, w2 = np.divide(1.0, depth.T)
