@@ -214,7 +214,8 @@ class Scene:
         """The same scene moved by ``offset`` (3,): its camera, objects and lights (the drawn
         lights are made anew from the moved ones)."""
         offset = validate.vector(offset, "scene moved offset")
-        return self.replace(camera=self.camera.moved(offset), objects=[o.moved(offset) for o in self.objects if o.emits_for is None],
+        return self.replace(camera=self.camera.moved(offset),
+                            objects=[o.moved(offset) for o in self.objects if o.emits_for is None],
                             lights=[light.moved(offset) for light in self.lights])
 
     def replace(self, **changes) -> "Scene":

@@ -204,7 +204,7 @@ def triangle_rows(xy, first, rows, width):
         short = (yc >= ym.take(triangle, mode="clip")) * n   # rows at or below the middle vertex: lower
         short += triangle
         x_long = yc - ya.take(triangle, mode="clip")
-        x_long *= np.take(edge_slope(xa, ya, xb, yb), triangle, mode="clip")
+        x_long *= edge_slope(xa, ya, xb, yb).take(triangle, mode="clip")
         x_long += xa.take(triangle, mode="clip")
         yc -= origin_y.take(short, mode="clip")
         yc *= slope.take(short, mode="clip")
